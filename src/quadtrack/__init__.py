@@ -1,0 +1,45 @@
+"""quadtrack: nonlinear trajectory-tracking control of quadrotors.
+
+The controller of Rodríguez-Rodríguez & Rodríguez-Cortés (bounded altitude law with
+a velocity-free estimator, partial feedback linearization of the planar position)
+on a 6-DOF rotorcraft model, with fast compiled simulation.
+"""
+
+from .controllers import Measurement, PaperController, PaperGains, PaperOptions
+from .references import (
+    Circle,
+    Harmonic,
+    Helix,
+    Hover,
+    Lemniscate,
+    PaperTrajectory,
+    PiecewisePolynomial,
+    SmoothStep,
+    Trajectory,
+)
+from .results import SimulationResult
+from .simulation import InitialState, Scenario, simulate
+from .vehicle import VehicleParams
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Circle",
+    "Harmonic",
+    "Helix",
+    "Hover",
+    "InitialState",
+    "Lemniscate",
+    "Measurement",
+    "PaperController",
+    "PaperGains",
+    "PaperOptions",
+    "PaperTrajectory",
+    "PiecewisePolynomial",
+    "Scenario",
+    "SimulationResult",
+    "SmoothStep",
+    "Trajectory",
+    "VehicleParams",
+    "simulate",
+]

@@ -1,0 +1,68 @@
+"""The closed loop, wired once: reference → controller → mixer/rotors → plant.
+
+Every engine (fixed-step RK4, adaptive solve_ivp, batch) evaluates the loop
+through these two compiled functions, so the model and the controller exist in
+one copy only.
+
+* :func:`closed_loop_eval` — continuous control: the controller is evaluated at
+  the given (t, x), its wrench goes through the rotors into the plant.
+* :func:`held_loop_eval` — zero-order hold: the wrench is the one computed at the
+  last control tick; the controller's own states integrate with the measurement
+  and command held at that tick (the ZOH discretisation of the controller).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .controllers.dispatch import controller_output, controller_state_derivative
+from .layout import IPHI, ITHETA, IXC, NVEH, NX, STATUS_NONFINITE, STATUS_OK, STATUS_TILT
+from .references import reference_eval
+from .rotors import actuate
+from .vehicle import plant_derivative
+
+
+@njit(cache=True)
+def closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act,
+                     dx) -> None:
+    """ẋ of the full closed loop at (t, x); also fills ref, u_cmd, omega and u_act."""
+    reference_eval(ref_kind, RP, t, ref)
+    for i in range(IXC, NX):
+        dx[i] = 0.0
+    controller_output(x, x[IXC:], ref, C, O, u_cmd, dx[IXC:])
+    actuate(u_cmd, C[:NVEH], P, omega, u_act)
+    plant_derivative(plant_model, x, u_act, P, dx)
+
+
+@njit(cache=True)
+def held_loop_eval(x, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, dx) -> None:
+    """ẋ under zero-order hold: plant driven by the held u_act, controller states by the
+    measurement x_tick and command u_cmd held at the tick."""
+    for i in range(IXC, NX):
+        dx[i] = 0.0
+    controller_state_derivative(x_tick, x[IXC:], ref_tick, u_cmd, C, O, dx[IXC:])
+    plant_derivative(plant_model, x, u_act, P, dx)
+
+
+@njit(cache=True)
+def domain_status(x, tilt_limit: float) -> int:
+    """STATUS_OK inside the controller's domain, else why not (non-finite or tilt)."""
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return STATUS_NONFINITE
+    if abs(x[IPHI]) >= tilt_limit or abs(x[ITHETA]) >= tilt_limit:
+        return STATUS_TILT
+    return STATUS_OK
+
+
+def closed_loop_rhs(t: float, x: np.ndarray, plant_model: int, P: np.ndarray, C: np.ndarray,
+                    O: np.ndarray, ref_kind: int, RP: np.ndarray) -> np.ndarray:
+    """Convenience wrapper returning ẋ (allocates; for solve_ivp and tests)."""
+    dx = np.empty(NX)
+    ref = np.empty((4, 5))
+    u_cmd, omega, u_act = np.empty(4), np.empty(4), np.empty(4)
+    closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act, dx)
+    return dx

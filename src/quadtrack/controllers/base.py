@@ -1,0 +1,45 @@
+"""Common interface of the controllers the engines can fly.
+
+A controller is a frozen description (gains, options, the vehicle it believes it
+flies) that packs into flat arrays for the compiled dispatcher
+(:mod:`quadtrack.controllers.dispatch`). Its ``kind`` selects the compiled law.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from ..layout import NXC
+from ..vehicle import VehicleParams
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Base: subclasses define ``kind``, ``n_states``, ``gain_array`` and ``option_array``."""
+
+    belief: VehicleParams = field(default_factory=VehicleParams)
+
+    kind = -1
+    n_states = 0
+    name = "controller"
+    state_names: ClassVar[tuple[str, ...]] = ()
+
+    def gain_array(self) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def option_array(self) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def param_array(self) -> np.ndarray:
+        """Belief vehicle block followed by the gains (the compiled law's ``C``)."""
+        return np.concatenate((self.belief.to_array(), self.gain_array()))
+
+    def initial_state(self) -> np.ndarray:
+        """Controller states at t = 0 (zero unless a subclass says otherwise)."""
+        return np.zeros(NXC)
+
+    def describe(self) -> dict:
+        return {"name": self.name}

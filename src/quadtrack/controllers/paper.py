@@ -1,0 +1,253 @@
+"""The paper's controller (Section III): altitude law (11)-(12), attitude cancellation
+(14, corrected), planar law (16) and the yaw law of Remark 2.
+
+Its input is a :class:`Measurement`, which has no ż field: the law cannot read the
+vertical velocity. Gains are a :class:`PaperGains` (Table 2); the readings and
+beyond-the-paper options are a :class:`PaperOptions`. Both pack into the flat
+arrays that the compiled engines pass to :func:`paper_output`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+from numba import njit
+
+from ..layout import NVEH, V_G, V_JXX, V_JYY, V_JZZ, V_M
+from ..validation import ConfigError, require_choice, require_finite, require_positive
+from .base import Controller
+from .altitude import altitude_s, estimator_derivative, gamma_rates
+from .planar import DESIGN_MODELS, YAW_MODES, planar_torques
+from .saturation import GAMMA_READINGS, gamma_plus
+
+# --- partial measurement layout (no ż by construction) -------------------
+MEAS_FIELDS = ("x", "y", "z", "vx", "vy", "phi", "theta", "psi", "p", "q", "r")
+NMEAS = len(MEAS_FIELDS)
+
+# --- gain block offsets inside the controller parameter array -------------
+_G = NVEH
+G_KP, G_KD, G_G11, G_G12, G_G13 = _G, _G + 1, _G + 2, _G + 3, _G + 4
+G_KPX, G_KDX, G_KAX, G_KJX = _G + 5, _G + 6, _G + 7, _G + 8
+G_KPPSI, G_KDPSI, G_SIGMA, G_DELTA = _G + 9, _G + 10, _G + 11, _G + 12
+NPARAM = _G + 13
+
+# --- option slots in the controller option (int) array --------------------
+O_KIND, O_GAMMA, O_DESIGN, O_YAW, O_CANCEL, O_FF, O_GDOT = 0, 1, 2, 3, 4, 5, 6
+NOPT = 7
+
+CANCEL_MODES = {"corrected": 0, "printed": 1}
+NSTATE = 3  # ẑ2, σ11, σ12
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the paper's controller may read: the full state except ż (SI, NED)."""
+
+    x: float
+    y: float
+    z: float
+    vx: float
+    vy: float
+    phi: float
+    theta: float
+    psi: float
+    p: float
+    q: float
+    r: float
+
+    def to_array(self) -> np.ndarray:
+        return np.array([getattr(self, f) for f in MEAS_FIELDS])
+
+    @classmethod
+    def from_state(cls, x: np.ndarray) -> Measurement:
+        """Take the measurement from a full 12-state vector, dropping ż."""
+        return cls(*(float(x[i]) for i in (0, 1, 2, 3, 4, 6, 7, 8, 9, 10, 11)))
+
+
+@dataclass(frozen=True)
+class PaperGains:
+    """Gains of Table 2 (pole placements: altitude (−1.5, −1.75), estimator
+    (−1.5, −1.75, −2.5), planar (−0.5, −0.5, −0.75, −1.25))."""
+
+    kp: float = 2.625
+    kd: float = 3.25
+    Gamma11: float = -5.75
+    Gamma12: float = -10.75
+    Gamma13: float = -6.5625
+    Kp: float = 0.234375
+    Kd: float = 1.4375
+    Ka: float = 3.1875
+    Kj: float = 3.0
+    kp_psi: float = 2.625
+    kd_psi: float = 3.5
+    sigma: float = 10.0
+    delta: float = 1.02
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            require_finite(f"gains.{f.name}", getattr(self, f.name))
+        require_positive("gains.sigma", self.sigma)
+        if self.delta <= 1.0:
+            raise ConfigError(f"gains.delta must be > 1 (Definition 1), got {self.delta}")
+
+    def to_array(self) -> np.ndarray:
+        return np.array([getattr(self, f.name) for f in fields(self)])
+
+    @classmethod
+    def from_poles(cls, altitude=(-1.5, -1.75), estimator=(-1.5, -1.75, -2.5),
+                   planar=(-0.5, -0.5, -0.75, -1.25), yaw=None, sigma: float = 10.0,
+                   delta: float = 1.02) -> PaperGains:
+        """Gains that place the closed-loop poles of the altitude, estimator, planar and yaw loops.
+
+        Altitude: λ² + k_d λ + k_p; estimator: λ³ − Γ11λ² − Γ12λ − Γ13;
+        planar: λ⁴ + K_j λ³ + K_a λ² + K_d λ + K_p; yaw (default: altitude poles) λ² + k_dψ λ + k_pψ.
+        """
+        def char(poles):
+            c = np.real(np.poly(np.asarray(poles, dtype=complex)))
+            if np.any(np.real(np.asarray(poles, dtype=complex)) >= 0):
+                raise ConfigError(f"poles must have negative real parts, got {poles}")
+            return c
+
+        a = char(altitude)
+        e = char(estimator)
+        pl = char(planar)
+        yw = char(altitude if yaw is None else yaw)
+        return cls(kp=a[2], kd=a[1], Gamma11=-e[1], Gamma12=-e[2], Gamma13=-e[3],
+                   Kp=pl[4], Kd=pl[3], Ka=pl[2], Kj=pl[1], kp_psi=yw[2], kd_psi=yw[1],
+                   sigma=sigma, delta=delta)
+
+
+@dataclass(frozen=True)
+class PaperOptions:
+    """Readings of the paper and the options that go beyond it (all off = the paper).
+
+    gamma:         reading of Definition 1's tanh argument ('shifted', 'scaled', 'unscaled')
+    design:        planar design model ('eq9' the paper's, 'rigid' the rigid body)
+    yaw:           'regulation' (as printed), 'error' (on ψ − ψ_d), 'exact' (decoupled tracking)
+    cancellation:  attitude cancellation 'corrected' (Ω×JΩ + Jτ) or 'printed' (−Ω×JΩ + Jτ)
+    feedforward:   add X_d⁽⁴⁾ to the planar law and z_d⁽⁴⁾ to the estimator (B_Ξ z_d⁽⁴⁾)
+    gamma_dot:     0 drop γ̇+, γ̈+ (Remark 1); 1 use γ̇+; 2 use γ̇+ and γ̈+ (from the estimator)
+    """
+
+    gamma: str = "shifted"
+    design: str = "eq9"
+    yaw: str = "error"
+    cancellation: str = "corrected"
+    feedforward: bool = False
+    gamma_dot: int = 0
+
+    def __post_init__(self) -> None:
+        require_choice("controller.gamma", self.gamma, GAMMA_READINGS)
+        require_choice("controller.design", self.design, DESIGN_MODELS)
+        require_choice("controller.yaw", self.yaw, YAW_MODES)
+        require_choice("controller.cancellation", self.cancellation, CANCEL_MODES)
+        if not isinstance(self.feedforward, bool):
+            raise ConfigError(f"controller.feedforward must be true or false, got "
+                              f"{self.feedforward!r}")
+        if self.gamma_dot not in (0, 1, 2) or isinstance(self.gamma_dot, bool):
+            raise ConfigError(f"controller.gamma_dot must be 0, 1 or 2, got {self.gamma_dot!r}")
+
+    def to_array(self, kind: int) -> np.ndarray:
+        o = np.zeros(NOPT, dtype=np.int64)
+        o[O_KIND] = kind
+        o[O_GAMMA] = GAMMA_READINGS[self.gamma]
+        o[O_DESIGN] = DESIGN_MODELS[self.design]
+        o[O_YAW] = YAW_MODES[self.yaw]
+        o[O_CANCEL] = CANCEL_MODES[self.cancellation]
+        o[O_FF] = int(self.feedforward)
+        o[O_GDOT] = self.gamma_dot
+        return o
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@njit(cache=True)
+def attitude_cancellation(p, q, r, tp, tq, tr, veh, printed: bool):
+    """M_b = Ω × JΩ + Jτ (corrected eq 14, gives Ω̇ = τ); ``printed`` uses −Ω × JΩ."""
+    jx, jy, jz = veh[V_JXX], veh[V_JYY], veh[V_JZZ]
+    sgn = -1.0 if printed else 1.0
+    return (
+        sgn * (jz - jy) * q * r + jx * tp,
+        sgn * (jx - jz) * p * r + jy * tq,
+        sgn * (jy - jx) * p * q + jz * tr,
+    )
+
+
+@njit(cache=True)
+def _altitude(y, xc, ref, C, O):
+    z1 = y[2] - ref[2, 0]
+    s = altitude_s(z1, xc[0], xc[1], C[G_KP], C[G_KD], C[G_G11], C[G_G12])
+    gam, dgam, ddgam = gamma_plus(s, C[G_SIGMA], C[G_DELTA], O[O_GAMMA])
+    return z1, gam, dgam, ddgam
+
+
+@njit(cache=True)
+def paper_output(y, xc, ref, C, O, u, dxc) -> None:
+    """Wrench command u = (T_T, L, M, N) and estimator derivative dxc of the paper's law.
+
+    y: measurement (see :data:`MEAS_FIELDS`, no ż); xc: (ẑ2, σ11, σ12); ref: (4, 5);
+    C: belief vehicle block + :class:`PaperGains`; O: options.
+    """
+    z1, gam, dgam, ddgam = _altitude(y, xc, ref, C, O)
+    cc = np.cos(y[5]) * np.cos(y[6])
+    u[0] = C[V_M] * gam / cc  # eq (11)
+    ff4 = 1.0 if O[O_FF] else 0.0
+    g11, g12, g13 = C[G_G11], C[G_G12], C[G_G13]
+    dxc[0], dxc[1], dxc[2] = estimator_derivative(z1, xc[0], xc[1], xc[2], gam,
+                                                  ff4 * ref[2, 4], g11, g12, g13)
+    gdot, gddot = gamma_rates(z1, xc[0], xc[1], xc[2], gam, dgam, ddgam, C[V_G], ref[2, 2],
+                              ff4 * ref[2, 4], C[G_KP], C[G_KD], g11, g12, g13, O[O_GDOT])
+    tp, tq, tr = planar_torques(O[O_DESIGN], O[O_YAW], y, ref, gam, gdot, gddot, ff4,
+                                C[G_KPX], C[G_KDX], C[G_KAX], C[G_KJX], C[G_KPPSI], C[G_KDPSI])
+    u[1], u[2], u[3] = attitude_cancellation(y[8], y[9], y[10], tp, tq, tr, C, O[O_CANCEL] == 1)
+
+
+@njit(cache=True)
+def paper_state_derivative(y, xc, ref, u, C, O, dxc) -> None:
+    """Estimator derivative (12) for a given applied thrust command u[0] (zero-order hold)."""
+    z1 = y[2] - ref[2, 0]
+    a = np.cos(y[5]) * np.cos(y[6]) * u[0] / C[V_M]
+    ff4 = ref[2, 4] if O[O_FF] else 0.0
+    dxc[0], dxc[1], dxc[2] = estimator_derivative(z1, xc[0], xc[1], xc[2], a, ff4,
+                                                  C[G_G11], C[G_G12], C[G_G13])
+
+
+@dataclass(frozen=True)
+class PaperController(Controller):
+    """The paper's law as a flyable controller (kind 0).
+
+    >>> ctrl = PaperController()                      # Table 2, paper's readings
+    >>> ctrl = PaperController(options=PaperOptions(design="rigid", yaw="exact"))
+    """
+
+    gains: PaperGains = field(default_factory=PaperGains)
+    options: PaperOptions = field(default_factory=PaperOptions)
+
+    kind = 0
+    n_states = NSTATE
+    name = "paper"
+    state_names = ("zhat2", "sigma11", "sigma12")
+
+    def gain_array(self) -> np.ndarray:
+        return self.gains.to_array()
+
+    def option_array(self) -> np.ndarray:
+        return self.options.to_array(self.kind)
+
+    def command(self, meas: Measurement, xc, ref) -> tuple[np.ndarray, np.ndarray]:
+        """(u, ẋc): wrench (T_T, L, M, N) and estimator derivative for one measurement.
+
+        ``meas`` is a :class:`Measurement`, which has no ż: the law cannot read it.
+        """
+        if not isinstance(meas, Measurement):
+            raise TypeError("meas must be a quadtrack Measurement (it has no vertical velocity)")
+        u = np.zeros(4)
+        dxc = np.zeros(len(xc))
+        paper_output(meas.to_array(), np.asarray(xc, dtype=float), np.asarray(ref, dtype=float),
+                     self.param_array(), self.option_array(), u, dxc)
+        return u, dxc
+
+    def describe(self) -> dict:
+        return {"name": self.name, "gains": asdict(self.gains), "options": self.options.as_dict()}

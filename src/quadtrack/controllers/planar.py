@@ -1,0 +1,160 @@
+"""Partial feedback linearization of the planar position, eqs (15)-(16), and the yaw law.
+
+Under the altitude law the planar dynamics are Ẍ = γ+ N(ε) (eq 15). Two design
+models give N:
+
+* ``"eq9"``  (the paper): N = [tθ/cφ, −tφ];
+* ``"rigid"`` (rigid body, m Ẍ = −T_T Rᵀe3): N = −R_z(ψ)[tθ, −tφ/cθ], which depends on ψ.
+
+With J_N = ∂N/∂ε, M = J_N W⁻¹ = [M̄ m̄] and, along ε̇ = W⁻¹Ω,
+ṀΩ = ε̇ᵀ(∂²N/∂ε²)ε̇ + J_N (d/dt W⁻¹) Ω. One generic routine builds M and ṀΩ from
+each model's N, J_N and Hessian form, so no formula is written per frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from ..rotations import euler_rates, euler_rates_dot_drift, wrap_angle
+
+DESIGN_EQ9 = 0
+DESIGN_RIGID = 1
+DESIGN_MODELS = {"eq9": DESIGN_EQ9, "rigid": DESIGN_RIGID}
+
+YAW_REGULATION = 0  # τr = −k_pψ ψ − k_dψ r (Remark 2 as printed)
+YAW_ERROR = 1  # τr = −k_pψ (ψ − ψ_d) − k_dψ r (Remark 2 on the tracking error)
+YAW_EXACT = 2  # ψ̈ = ψ̈_d − k_dψ(ψ̇ − ψ̇_d) − k_pψ(ψ − ψ_d), decoupled from τp, τq
+YAW_MODES = {"regulation": YAW_REGULATION, "error": YAW_ERROR, "exact": YAW_EXACT}
+
+
+@njit(cache=True)
+def design_N_jacobian(design: int, phi: float, theta: float, psi: float, fd: float, td: float,
+                      pd: float):
+    """N(ε), J_N = ∂N/∂ε (row major, 2×3) and q = ε̇ᵀ(∂²N/∂ε²)ε̇ for ε̇ = (fd, td, pd).
+
+    Returns a flat tuple (N1, N2, J00, J01, J02, J10, J11, J12, q1, q2).
+    """
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    tf, tt = sf / cf, st / ct
+    secf2, sect2 = 1.0 / (cf * cf), 1.0 / (ct * ct)
+    if design == DESIGN_EQ9:
+        # N = [tθ/cφ, −tφ]
+        n1, n2 = tt / cf, -tf
+        j00, j01, j02 = tt * sf * secf2, sect2 / cf, 0.0
+        j10, j11, j12 = -secf2, 0.0, 0.0
+        h_ff = tt * (1.0 + sf * sf) / (cf * cf * cf)
+        h_ft = sf * secf2 * sect2
+        h_tt = 2.0 * tt * sect2 / cf
+        q1 = h_ff * fd * fd + 2.0 * h_ft * fd * td + h_tt * td * td
+        q2 = -2.0 * tf * secf2 * fd * fd
+        return n1, n2, j00, j01, j02, j10, j11, j12, q1, q2
+    # rigid body: N = −R_z(ψ) v, v = [tθ, −tφ secθ]
+    sp, cp = math.sin(psi), math.cos(psi)
+    sect = 1.0 / ct
+    v1, v2 = tt, -tf * sect
+    v1_t, v1_tt = sect2, 2.0 * sect2 * tt
+    v2_f, v2_t = -secf2 * sect, -tf * sect * tt
+    v2_ff, v2_ft, v2_tt = -2.0 * secf2 * tf * sect, -secf2 * sect * tt, -tf * sect * (tt * tt + sect2)
+    # R_z v, R_z' v with R_z = [[c, -s], [s, c]], R_z' = [[-s, -c], [c, -s]]
+    n1 = -(cp * v1 - sp * v2)
+    n2 = -(sp * v1 + cp * v2)
+    j00, j10 = sp * v2_f, -cp * v2_f  # −R_z v_φ, v_φ = (0, v2_f)
+    j01, j11 = -(cp * v1_t - sp * v2_t), -(sp * v1_t + cp * v2_t)
+    j02, j12 = (sp * v1 + cp * v2), -(cp * v1 - sp * v2)  # −R_z' v
+    # second-order terms
+    a1 = v1_tt * td * td  # v1 Hessian form (depends on θ only)
+    a2 = v2_ff * fd * fd + 2.0 * v2_ft * fd * td + v2_tt * td * td
+    b1 = v1_t * td  # v̇1
+    b2 = v2_f * fd + v2_t * td
+    q1 = -(cp * a1 - sp * a2) - 2.0 * pd * (-sp * b1 - cp * b2) + pd * pd * (cp * v1 - sp * v2)
+    q2 = -(sp * a1 + cp * a2) - 2.0 * pd * (cp * b1 - sp * b2) + pd * pd * (sp * v1 + cp * v2)
+    return n1, n2, j00, j01, j02, j10, j11, j12, q1, q2
+
+
+@njit(cache=True)
+def design_terms(design: int, phi: float, theta: float, psi: float, p: float, q: float, r: float):
+    """N, M = (∂N/∂ε)W⁻¹ (2×3, row major) and ṀΩ for the design model.
+
+    Returns (N1, N2, M00, M01, M02, M10, M11, M12, Md1, Md2).
+    """
+    fd, td, pd = euler_rates(phi, theta, p, q, r)
+    n1, n2, j00, j01, j02, j10, j11, j12, q1, q2 = design_N_jacobian(design, phi, theta, psi,
+                                                                     fd, td, pd)
+    sf, cf = math.sin(phi), math.cos(phi)
+    ct, tt = math.cos(theta), math.tan(theta)
+    # M = J W⁻¹, W⁻¹ = [[1, sφtθ, cφtθ], [0, cφ, −sφ], [0, sφ/cθ, cφ/cθ]]
+    m00 = j00
+    m01 = j00 * sf * tt + j01 * cf + j02 * sf / ct
+    m02 = j00 * cf * tt - j01 * sf + j02 * cf / ct
+    m10 = j10
+    m11 = j10 * sf * tt + j11 * cf + j12 * sf / ct
+    m12 = j10 * cf * tt - j11 * sf + j12 * cf / ct
+    w1, w2, w3 = euler_rates_dot_drift(phi, theta, p, q, r)
+    md1 = q1 + j00 * w1 + j01 * w2 + j02 * w3
+    md2 = q2 + j10 * w1 + j11 * w2 + j12 * w3
+    return n1, n2, m00, m01, m02, m10, m11, m12, md1, md2
+
+
+@njit(cache=True)
+def yaw_torque(mode: int, psi: float, r: float, psi_d: float, kp: float, kd: float) -> float:
+    """τr of Remark 2: regulation as printed (mode 0) or on the tracking error (mode 1)."""
+    if mode == YAW_REGULATION:
+        return -kp * psi - kd * r
+    return -kp * wrap_angle(psi - psi_d) - kd * r
+
+
+@njit(cache=True)
+def planar_torques(design: int, yaw_mode: int, y, ref, gam: float, gdot: float, gddot: float,
+                   ff4: float, Kp: float, Kd: float, Ka: float, Kj: float, kpp: float,
+                   kdp: float):
+    """Body angular accelerations τ = (τp, τq, τr) of eq (16) and the yaw law.
+
+    ``y`` is the measurement (x, y, z, vx, vy, φ, θ, ψ, p, q, r) (no ż); ``ref`` the
+    (4, 5) reference. With γ̇+ = γ̈+ = 0 and ff4 = 0 this is the paper's law:
+    [τp τq]ᵀ = M̄⁻¹((1/γ+)(−K_p X1 − K_d X2 − K_a X3 − K_j X4) − ṀΩ − m̄ τr),
+    X3 = γ+N − Ẍ_d, X4 = γ̇+N + γ+MΩ − X_d⁽³⁾. With them it cancels every term of Ẋ4.
+    """
+    phi, theta, psi = y[5], y[6], y[7]
+    p, q, r = y[8], y[9], y[10]
+    n1, n2, m00, m01, m02, m10, m11, m12, md1, md2 = design_terms(design, phi, theta, psi,
+                                                                  p, q, r)
+    mo1 = m00 * p + m01 * q + m02 * r
+    mo2 = m10 * p + m11 * q + m12 * r
+    x1 = (y[0] - ref[0, 0], y[1] - ref[1, 0])
+    x2 = (y[3] - ref[0, 1], y[4] - ref[1, 1])
+    x3 = (gam * n1 - ref[0, 2], gam * n2 - ref[1, 2])
+    x4 = (gdot * n1 + gam * mo1 - ref[0, 3], gdot * n2 + gam * mo2 - ref[1, 3])
+    v1 = (-Kp * x1[0] - Kd * x2[0] - Ka * x3[0] - Kj * x4[0] + ff4 * ref[0, 4]
+          - gddot * n1 - 2.0 * gdot * mo1)
+    v2 = (-Kp * x1[1] - Kd * x2[1] - Ka * x3[1] - Kj * x4[1] + ff4 * ref[1, 4]
+          - gddot * n2 - 2.0 * gdot * mo2)
+    b1 = v1 / gam - md1
+    b2 = v2 / gam - md2
+    if yaw_mode == YAW_EXACT:
+        # ψ̈ = w3 + (sφ τq + cφ τr)/cθ; solve [[M̄, m̄], [0, sφ/cθ, cφ/cθ]] τ = [b; vψ − w3]
+        sf, cf, ct = math.sin(phi), math.cos(phi), math.cos(theta)
+        _, _, pd = euler_rates(phi, theta, p, q, r)
+        _, _, w3 = euler_rates_dot_drift(phi, theta, p, q, r)
+        vpsi = ref[3, 2] - kdp * (pd - ref[3, 1]) - kpp * wrap_angle(psi - ref[3, 0])
+        return solve3(m00, m01, m02, m10, m11, m12, 0.0, sf / ct, cf / ct, b1, b2, vpsi - w3)
+    tr = yaw_torque(yaw_mode, psi, r, ref[3, 0], kpp, kdp)
+    det = m00 * m11 - m01 * m10
+    c1 = b1 - m02 * tr
+    c2 = b2 - m12 * tr
+    return (m11 * c1 - m01 * c2) / det, (m00 * c2 - m10 * c1) / det, tr
+
+
+@njit(cache=True)
+def solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, b0, b1, b2):
+    """Solve a 3×3 linear system by Cramer's rule (allocation-free)."""
+    c00 = a11 * a22 - a12 * a21
+    c01 = a12 * a20 - a10 * a22
+    c02 = a10 * a21 - a11 * a20
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    x0 = (b0 * c00 + a01 * (a12 * b2 - b1 * a22) + a02 * (b1 * a21 - a11 * b2)) / det
+    x1 = (a00 * (b1 * a22 - a12 * b2) + b0 * c01 + a02 * (a10 * b2 - b1 * a20)) / det
+    x2 = (a00 * (a11 * b2 - b1 * a21) + a01 * (b1 * a20 - a10 * b2) + b0 * c02) / det
+    return x0, x1, x2

@@ -1,0 +1,67 @@
+"""Index layout of the flat float64 arrays that the compiled functions exchange.
+
+Every compiled function (model, controller, engines) reads states, parameters and
+references through these named indices, so the layout is stated exactly once.
+
+State vector ``x`` (length :data:`NX`), SI units, NED earth frame::
+
+    0-2   x, y, z          position of the centre of mass, earth frame [m]
+    3-5   vx, vy, vz       velocity, earth frame [m/s]   (vz = ż, never read by the paper's law)
+    6-8   phi, theta, psi  ZYX Euler angles (roll, pitch, yaw) [rad]
+    9-11  p, q, r          body angular rates Ω [rad/s]
+    12-19 controller states (the paper's law uses 12-14: ẑ2, σ11, σ12 of eq 12)
+
+Reference array ``ref`` has shape (4, 5): rows x_d, y_d, z_d, ψ_d, columns the
+derivative orders 0..4.
+
+Vehicle parameter block (length :data:`NVEH`), used both for the true plant and
+for the controller's belief of it::
+
+    0 m [kg]   1 g [m/s²]   2-4 Jxx, Jyy, Jzz [kg m²]   5 arm ℓ [m]
+    6 k_T = C_T π r⁴ ρ [N s²]   7 k_Q = C_Q π r⁵ ρ [N m s²]
+    8 ω_min [rad/s]   9 ω_max [rad/s]   10 rotor limits on (1.0) / off (0.0)
+    11-13 constant external force on the body, earth frame [N] (wind, payload)
+"""
+
+from __future__ import annotations
+
+# --- state -----------------------------------------------------------------
+IX, IY, IZ = 0, 1, 2
+IVX, IVY, IVZ = 3, 4, 5
+IPHI, ITHETA, IPSI = 6, 7, 8
+IP, IQ, IR = 9, 10, 11
+NPLANT = 12
+IXC = 12  # first controller state
+NXC = 8  # controller state slots
+NX = NPLANT + NXC
+
+STATE_NAMES = (
+    "x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r",
+)
+
+# --- reference -------------------------------------------------------------
+NREF_OUT = 4  # x_d, y_d, z_d, psi_d
+NREF_ORDER = 5  # derivative orders 0..4
+
+# --- vehicle parameter block ----------------------------------------------
+V_M, V_G, V_JXX, V_JYY, V_JZZ, V_ARM, V_KT, V_KQ = 0, 1, 2, 3, 4, 5, 6, 7
+V_WMIN, V_WMAX, V_LIMITS = 8, 9, 10
+V_FEXT = 11  # 11, 12, 13
+NVEH = 14
+
+# --- plant translational models -------------------------------------------
+PLANT_EQ9 = 0  # the paper's eq (9): m Ẍ = R·[0, 0, -T_T] + m g e3
+PLANT_RIGID = 1  # rigid body eq (6)-(7): m Ẍ = Rᵀ·[0, 0, -T_T] + m g e3
+PLANT_MODELS = {"eq9": PLANT_EQ9, "rigid": PLANT_RIGID}
+
+# --- simulation status -----------------------------------------------------
+STATUS_OK = 0
+STATUS_TILT = 1
+STATUS_NONFINITE = 2
+STATUS_RUNNING = -1
+STATUS_NAMES = {
+    STATUS_OK: "completed",
+    STATUS_TILT: "tilt_limit",
+    STATUS_NONFINITE: "non_finite",
+    STATUS_RUNNING: "running",
+}

@@ -1,0 +1,101 @@
+"""Attitude kinematics of the ZYX (yaw-pitch-roll) Euler angles ε = (φ, θ, ψ).
+
+R (eq 3) maps earth-frame vectors to the body frame, V_b = R V_e (eq 5);
+W (eq 4) maps Euler-angle rates to body rates, Ω = W ε̇.
+All functions are compiled (numba) and pure; they are the single copy used by the
+vehicle model, the controllers and the tests.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R(ε) of eq (3): earth → body, R = R_x(φ) R_y(θ) R_z(ψ) (ZYX sequence)."""
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    R = np.empty((3, 3))
+    R[0, 0] = ct * cp
+    R[0, 1] = ct * sp
+    R[0, 2] = -st
+    R[1, 0] = cp * st * sf - sp * cf
+    R[1, 1] = sp * st * sf + cp * cf
+    R[1, 2] = ct * sf
+    R[2, 0] = cp * st * cf + sp * sf
+    R[2, 1] = sp * st * cf - cp * sf
+    R[2, 2] = ct * cf
+    return R
+
+
+@njit(cache=True)
+def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
+    """W(φ, θ) of eq (4): Ω = W ε̇."""
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    W = np.zeros((3, 3))
+    W[0, 0] = 1.0
+    W[0, 2] = -st
+    W[1, 1] = cf
+    W[1, 2] = ct * sf
+    W[2, 1] = -sf
+    W[2, 2] = ct * cf
+    return W
+
+
+@njit(cache=True)
+def euler_rate_matrix_inv(phi: float, theta: float) -> np.ndarray:
+    """W⁻¹(φ, θ): ε̇ = W⁻¹ Ω; singular at θ = ±90° (the controller's domain edge)."""
+    sf, cf = math.sin(phi), math.cos(phi)
+    ct = math.cos(theta)
+    tt = math.tan(theta)
+    Wi = np.zeros((3, 3))
+    Wi[0, 0] = 1.0
+    Wi[0, 1] = sf * tt
+    Wi[0, 2] = cf * tt
+    Wi[1, 1] = cf
+    Wi[1, 2] = -sf
+    Wi[2, 1] = sf / ct
+    Wi[2, 2] = cf / ct
+    return Wi
+
+
+@njit(cache=True)
+def euler_rates(phi: float, theta: float, p: float, q: float, r: float):
+    """ε̇ = W⁻¹ Ω as a tuple (φ̇, θ̇, ψ̇), allocation-free for the hot path."""
+    sf, cf = math.sin(phi), math.cos(phi)
+    ct = math.cos(theta)
+    tt = math.tan(theta)
+    return (p + (sf * q + cf * r) * tt, cf * q - sf * r, (sf * q + cf * r) / ct)
+
+
+@njit(cache=True)
+def euler_rates_dot_drift(phi: float, theta: float, p: float, q: float, r: float):
+    """(d/dt W⁻¹) Ω: the part of ε̈ = (d/dt W⁻¹)Ω + W⁻¹Ω̇ that does not depend on Ω̇.
+
+    Returned as a tuple of three components; d/dt is taken along ε̇ = W⁻¹Ω.
+    """
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    tt = st / ct
+    sec2 = 1.0 / (ct * ct)
+    a = sf * q + cf * r  # appears in every row
+    b = cf * q - sf * r  # d a / d φ
+    fd = p + a * tt
+    td = b
+    return (
+        fd * b * tt + td * a * sec2,
+        -fd * a,
+        fd * b / ct + td * a * st * sec2,
+    )
+
+
+@njit(cache=True)
+def wrap_angle(a: float) -> float:
+    """Wrap an angle to (-π, π]."""
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))

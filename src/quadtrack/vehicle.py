@@ -1,0 +1,181 @@
+"""6-DOF rotorcraft model (Section II): parameters of Table 1 and the plant ODE.
+
+Two translational plants, selected by name (SPEC "The paper's own errata"):
+
+* ``"eq9"``   the paper's eq (9): m Ẍ = R·[0, 0, −T_T]ᵀ + m g e3;
+* ``"rigid"`` the rigid-body eq (6)-(7): m Ẍ = Rᵀ·[0, 0, −T_T]ᵀ + m g e3.
+
+Both share the rotational dynamics J Ω̇ + Ω × JΩ = M_b (eq 2) and the kinematics
+ε̇ = W⁻¹Ω (eq 4). An optional constant earth-frame force models wind or a payload.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+from numba import njit
+
+from .layout import (
+    IP,
+    IPHI,
+    IPSI,
+    IQ,
+    IR,
+    ITHETA,
+    IVX,
+    IVY,
+    IVZ,
+    NVEH,
+    PLANT_EQ9,
+    PLANT_MODELS,
+    V_ARM,
+    V_FEXT,
+    V_G,
+    V_JXX,
+    V_JYY,
+    V_JZZ,
+    V_KQ,
+    V_KT,
+    V_LIMITS,
+    V_M,
+    V_WMAX,
+    V_WMIN,
+)
+from .rotations import euler_rates
+from .validation import ConfigError, require_choice, require_nonnegative, require_positive
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Physical parameters of the vehicle; defaults are Table 1 of the paper.
+
+    Rotor coefficients follow T_i = C_T π r⁴ ρ ω_i² and Q_i = C_Q π r⁵ ρ ω_i².
+    ``omega_min``/``omega_max`` [rad/s] enable rotor-speed limits when either is set.
+    """
+
+    mass: float = 0.74  #: m [kg]
+    gravity: float = 9.81  #: g [m/s²]
+    Jxx: float = 0.004  #: [kg m²]
+    Jyy: float = 0.004  #: [kg m²]
+    Jzz: float = 0.0084  #: [kg m²]
+    arm: float = 0.25  #: ℓ, rotor axis to centre of mass [m]
+    rotor_radius: float = 0.15  #: r [m]
+    air_density: float = 1.0  #: ρ [kg/m³]
+    C_T: float = 0.5  #: thrust coefficient
+    C_Q: float = 0.1  #: reactive-moment coefficient
+    omega_min: float | None = None  #: lowest rotor speed [rad/s], None = unlimited
+    omega_max: float | None = None  #: highest rotor speed [rad/s], None = unlimited
+    external_force: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0))  #: earth frame [N]
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "gravity", "Jxx", "Jyy", "Jzz", "arm", "rotor_radius",
+                     "air_density", "C_T", "C_Q"):
+            require_positive(f"vehicle.{name}", getattr(self, name))
+        if self.omega_min is not None:
+            require_nonnegative("vehicle.omega_min", self.omega_min)
+        if self.omega_max is not None:
+            require_positive("vehicle.omega_max", self.omega_max)
+        if (self.omega_min is not None and self.omega_max is not None
+                and self.omega_min >= self.omega_max):
+            raise ConfigError(
+                f"vehicle.omega_min must be < vehicle.omega_max, got {self.omega_min} >= "
+                f"{self.omega_max}"
+            )
+        if len(self.external_force) != 3:
+            raise ConfigError("vehicle.external_force must be a list of 3 numbers [N]")
+
+    @property
+    def k_t(self) -> float:
+        """Thrust constant C_T π r⁴ ρ [N s²]."""
+        return self.C_T * math.pi * self.rotor_radius**4 * self.air_density
+
+    @property
+    def k_q(self) -> float:
+        """Reactive-moment constant C_Q π r⁵ ρ [N m s²]."""
+        return self.C_Q * math.pi * self.rotor_radius**5 * self.air_density
+
+    @property
+    def has_rotor_limits(self) -> bool:
+        return self.omega_min is not None or self.omega_max is not None
+
+    @property
+    def hover_rotor_speed(self) -> float:
+        """ω at which four equal rotors carry m g [rad/s]."""
+        return math.sqrt(self.mass * self.gravity / (4.0 * self.k_t))
+
+    def replace(self, **changes) -> VehicleParams:
+        """A copy with some fields changed (validated)."""
+        d = asdict(self)
+        d.update(changes)
+        d["external_force"] = tuple(d["external_force"])
+        return VehicleParams(**d)
+
+    def to_array(self) -> np.ndarray:
+        """Pack into the flat block the compiled functions read (see :mod:`quadtrack.layout`)."""
+        a = np.zeros(NVEH)
+        a[V_M], a[V_G] = self.mass, self.gravity
+        a[V_JXX], a[V_JYY], a[V_JZZ] = self.Jxx, self.Jyy, self.Jzz
+        a[V_ARM], a[V_KT], a[V_KQ] = self.arm, self.k_t, self.k_q
+        a[V_WMIN] = 0.0 if self.omega_min is None else self.omega_min
+        a[V_WMAX] = np.inf if self.omega_max is None else self.omega_max
+        a[V_LIMITS] = 1.0 if self.has_rotor_limits else 0.0
+        a[V_FEXT:V_FEXT + 3] = self.external_force
+        return a
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+
+def plant_model_code(name: str) -> int:
+    """Integer code of a translational plant model, by name ('eq9' or 'rigid')."""
+    return PLANT_MODELS[require_choice("plant.model", name, PLANT_MODELS)]
+
+
+@njit(cache=True)
+def thrust_acceleration(model: int, phi: float, theta: float, psi: float, thrust: float,
+                        mass: float):
+    """Earth-frame acceleration of the total thrust T_T, (ax, ay, az) [m/s²].
+
+    ``model`` 0: eq (9), R·[0,0,−T_T]/m; 1: rigid body, Rᵀ·[0,0,−T_T]/m (eq 6-7).
+    """
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    a = thrust / mass
+    if model == PLANT_EQ9:
+        return (a * st, -a * ct * sf, -a * ct * cf)
+    sp, cp = math.sin(psi), math.cos(psi)
+    return (-a * (cp * st * cf + sp * sf), -a * (sp * st * cf - cp * sf), -a * ct * cf)
+
+
+@njit(cache=True)
+def rigid_body_rotation(p: float, q: float, r: float, L: float, M: float, N: float, veh):
+    """Ω̇ from J Ω̇ + Ω × JΩ = M_b (eq 2), J = diag(Jxx, Jyy, Jzz)."""
+    jx, jy, jz = veh[V_JXX], veh[V_JYY], veh[V_JZZ]
+    return (
+        (L - (jz - jy) * q * r) / jx,
+        (M - (jx - jz) * p * r) / jy,
+        (N - (jy - jx) * p * q) / jz,
+    )
+
+
+@njit(cache=True)
+def plant_derivative(model: int, x, wrench, veh, dx) -> None:
+    """ẋ of the 12 plant states (layout of :mod:`quadtrack.layout`) under wrench (T_T, L, M, N).
+
+    Writes dx[0:12]; the wrench is the one the rotors actually produce.
+    """
+    phi, theta, psi = x[IPHI], x[ITHETA], x[IPSI]
+    p, q, r = x[IP], x[IQ], x[IR]
+    m = veh[V_M]
+    ax, ay, az = thrust_acceleration(model, phi, theta, psi, wrench[0], m)
+    dx[0] = x[IVX]
+    dx[1] = x[IVY]
+    dx[2] = x[IVZ]
+    dx[3] = ax + veh[V_FEXT] / m
+    dx[4] = ay + veh[V_FEXT + 1] / m
+    dx[5] = az + veh[V_G] + veh[V_FEXT + 2] / m
+    dx[6], dx[7], dx[8] = euler_rates(phi, theta, p, q, r)
+    dx[9], dx[10], dx[11] = rigid_body_rotation(p, q, r, wrench[1], wrench[2], wrench[3], veh)
