@@ -118,7 +118,7 @@ class Scenario:
         """Full initial state: 12 plant states then the controller's states."""
         x0 = np.zeros(NX)
         x0[:IXC] = self.initial.to_array()
-        x0[IXC:] = self.controller.initial_state()
+        x0[IXC:] = self.controller.initial_state(x0[:IXC], self.reference.at(0.0))
         return x0
 
     def with_(self, **changes) -> Scenario:

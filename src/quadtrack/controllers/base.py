@@ -37,9 +37,15 @@ class Controller:
         """Belief vehicle block followed by the gains (the compiled law's ``C``)."""
         return np.concatenate((self.belief.to_array(), self.gain_array()))
 
-    def initial_state(self) -> np.ndarray:
-        """Controller states at t = 0 (zero unless a subclass says otherwise)."""
+    def initial_state(self, x0: np.ndarray, ref0: np.ndarray) -> np.ndarray:
+        """Controller states at t = 0 given the initial plant state x0 (12) and reference
+        ref0 (4, 5); zero unless a subclass says otherwise."""
         return np.zeros(NXC)
+
+    @classmethod
+    def from_config(cls, table: dict, belief: VehicleParams) -> Controller:  # pragma: no cover
+        """Build from a scenario file's [controller] table (validated, errors name the field)."""
+        raise NotImplementedError
 
     def describe(self) -> dict:
         return {"name": self.name}

@@ -14,8 +14,15 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 from numba import njit
 
-from ..layout import NVEH, V_G, V_JXX, V_JYY, V_JZZ, V_M
-from ..validation import ConfigError, require_choice, require_finite, require_positive
+from ..layout import NVEH, NXC, V_G, V_JXX, V_JYY, V_JZZ, V_M
+from ..validation import (
+    ConfigError,
+    reject_unknown,
+    require_choice,
+    require_finite,
+    require_positive,
+)
+from ..vehicle import VehicleParams
 from .base import Controller
 from .altitude import altitude_s, estimator_derivative, gamma_rates
 from .planar import DESIGN_MODELS, YAW_MODES, planar_torques
@@ -37,6 +44,7 @@ O_KIND, O_GAMMA, O_DESIGN, O_YAW, O_CANCEL, O_FF, O_GDOT = 0, 1, 2, 3, 4, 5, 6
 NOPT = 7
 
 CANCEL_MODES = {"corrected": 0, "printed": 1}
+ESTIMATOR_INITS = ("zero", "at_rest")
 NSTATE = 3  # ẑ2, σ11, σ12
 
 
@@ -128,6 +136,8 @@ class PaperOptions:
     cancellation:  attitude cancellation 'corrected' (Ω×JΩ + Jτ) or 'printed' (−Ω×JΩ + Jτ)
     feedforward:   add X_d⁽⁴⁾ to the planar law and z_d⁽⁴⁾ to the estimator (B_Ξ z_d⁽⁴⁾)
     gamma_dot:     0 drop γ̇+, γ̈+ (Remark 1); 1 use γ̇+; 2 use γ̇+ and γ̈+ (from the estimator)
+    estimator_init: 'zero' (the paper: all estimator states 0) or 'at_rest' (states that make
+                   Ξ(0) = 0 when the vehicle starts at rest, ż(0) = 0: no estimator transient)
     """
 
     gamma: str = "shifted"
@@ -136,6 +146,7 @@ class PaperOptions:
     cancellation: str = "corrected"
     feedforward: bool = False
     gamma_dot: int = 0
+    estimator_init: str = "zero"
 
     def __post_init__(self) -> None:
         require_choice("controller.gamma", self.gamma, GAMMA_READINGS)
@@ -145,6 +156,7 @@ class PaperOptions:
         if not isinstance(self.feedforward, bool):
             raise ConfigError(f"controller.feedforward must be true or false, got "
                               f"{self.feedforward!r}")
+        require_choice("controller.estimator_init", self.estimator_init, ESTIMATOR_INITS)
         if self.gamma_dot not in (0, 1, 2) or isinstance(self.gamma_dot, bool):
             raise ConfigError(f"controller.gamma_dot must be 0, 1 or 2, got {self.gamma_dot!r}")
 
@@ -235,6 +247,34 @@ class PaperController(Controller):
 
     def option_array(self) -> np.ndarray:
         return self.options.to_array(self.kind)
+
+    def initial_state(self, x0: np.ndarray, ref0: np.ndarray) -> np.ndarray:
+        """Estimator states (ẑ2, σ11, σ12) at t = 0: zero (the paper) or 'at_rest'.
+
+        'at_rest' solves Ξ(0) = 0 of eq (13) with ż(0) = 0: ẑ2 = ż_d − Γ11 z1,
+        σ11 = z̈_d − g − Γ12 z1, σ12 = z_d⁽³⁾ − Γ13 z1. It reads z(0) and the reference only.
+        """
+        xc = np.zeros(NXC)
+        if self.options.estimator_init == "at_rest":
+            g = self.gains
+            z1 = x0[2] - ref0[2, 0]
+            xc[0] = ref0[2, 1] - g.Gamma11 * z1
+            xc[1] = ref0[2, 2] - self.belief.gravity - g.Gamma12 * z1
+            xc[2] = ref0[2, 3] - g.Gamma13 * z1
+        return xc
+
+    @classmethod
+    def from_config(cls, table: dict, belief: VehicleParams) -> PaperController:
+        """[controller] table: type = "paper", option fields of PaperOptions, [controller.gains]."""
+        opt_names = [f.name for f in fields(PaperOptions)]
+        gain_names = [f.name for f in fields(PaperGains)]
+        reject_unknown("controller", table, ["type", "gains", *opt_names])
+        gains = table.get("gains", {})
+        if not isinstance(gains, dict):
+            raise ConfigError("controller.gains must be a table")
+        reject_unknown("controller.gains", gains, gain_names)
+        return cls(belief=belief, gains=PaperGains(**gains),
+                   options=PaperOptions(**{k: v for k, v in table.items() if k in opt_names}))
 
     def command(self, meas: Measurement, xc, ref) -> tuple[np.ndarray, np.ndarray]:
         """(u, ẋc): wrench (T_T, L, M, N) and estimator derivative for one measurement.
