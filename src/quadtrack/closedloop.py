@@ -48,12 +48,17 @@ def held_loop_eval(x, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, dx) 
 
 
 @njit(cache=True)
-def domain_status(x, tilt_limit: float) -> int:
-    """STATUS_OK inside the controller's domain, else why not (non-finite or tilt)."""
+def domain_status(x, tilt_limit) -> int:
+    """STATUS_OK inside the domain, else why not (non-finite or tilt).
+
+    tilt_limit = (roll limit, pitch limit) [rad]: the pitch limit guards the Euler-angle
+    singularity of the plant's kinematics (θ = ±90°); the roll limit the controller's
+    own domain (cθcφ = 0 for the paper's law; +inf for laws without one).
+    """
     for i in range(x.shape[0]):
         if not math.isfinite(x[i]):
             return STATUS_NONFINITE
-    if abs(x[IPHI]) >= tilt_limit or abs(x[ITHETA]) >= tilt_limit:
+    if abs(x[IPHI]) >= tilt_limit[0] or abs(x[ITHETA]) >= tilt_limit[1]:
         return STATUS_TILT
     return STATUS_OK
 

@@ -45,7 +45,7 @@ class SimulationResult:
     def message(self) -> str:
         if self.ok:
             return f"completed at t = {self.t_end:.3f} s"
-        why = {"tilt_limit": "tilt reached the limit |φ| or |θ| = 90° − margin",
+        why = {"tilt_limit": "tilt reached the limit (|φ| or |θ| = 90° − margin)",
                "non_finite": "a state became non-finite"}[self.status_name]
         return f"stopped at t = {self.t_end:.3f} s: {why}; data kept up to there"
 

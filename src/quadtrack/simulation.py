@@ -107,8 +107,10 @@ class Scenario:
         return self._ratio("simulation.log_rate", 1.0 / self.log_rate, self.dt)
 
     @property
-    def tilt_limit(self) -> float:
-        return math.radians(90.0 - self.tilt_margin_deg)
+    def tilt_limit(self) -> tuple[float, float]:
+        """(roll, pitch) limits [rad]: 90° − margin; roll unlimited for laws without that edge."""
+        lim = math.radians(90.0 - self.tilt_margin_deg)
+        return (lim if self.controller.roll_limited else math.inf, lim)
 
     @property
     def plant_code(self) -> int:

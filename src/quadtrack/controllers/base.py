@@ -26,6 +26,8 @@ class Controller:
     n_states = 0
     name = "controller"
     state_names: ClassVar[tuple[str, ...]] = ()
+    #: True for laws that divide by cos φ (Euler-angle laws): the run stops near |φ| = 90°.
+    roll_limited: ClassVar[bool] = True
 
     def gain_array(self) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError

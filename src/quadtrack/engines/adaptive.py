@@ -33,7 +33,7 @@ class _Loop:
 
 def _tilt_event(limit: float):
     def event(t, x):
-        return limit - max(abs(x[IPHI]), abs(x[ITHETA]))
+        return min(limit[0] - abs(x[IPHI]), limit[1] - abs(x[ITHETA]))
 
     event.terminal = True
     event.direction = -1
