@@ -1,0 +1,175 @@
+"""Scenario files: TOML (read with the standard library) → validated :class:`Scenario`.
+
+Every table and field is checked; an error names the field and what is allowed::
+
+    name = "paper"
+    [vehicle]     # true plant, Table 1 defaults (mass, Jxx, …, omega_min, omega_max, …)
+    [belief]      # the controller's belief of the vehicle (defaults to [vehicle])
+    [plant]       model = "eq9" | "rigid"
+    [controller]  type = "paper", options…, [controller.gains]
+    [reference]   type = "paper" | "hover" | "step" | "circle" | "helix" | "lemniscate" | …
+    [initial]     position, velocity, euler (rad) or euler_deg, rates
+    [simulation]  duration, dt, engine, control, control_rate, log_rate, tilt_margin_deg, …
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+import math
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from . import references as refs
+from .controllers import CONTROLLERS
+from .simulation import InitialState, Scenario
+from .validation import ConfigError, reject_unknown, require_choice, require_vector
+from .vehicle import VehicleParams
+
+#: Reference trajectories selectable by name ([reference] type = "...").
+REFERENCES: dict[str, Callable[..., refs.Trajectory]] = {
+    "paper": refs.PaperTrajectory,
+    "hover": refs.Hover,
+    "step": refs.SmoothStep,
+    "circle": refs.Circle,
+    "helix": refs.Helix,
+    "lemniscate": refs.Lemniscate,
+}
+
+TOP_LEVEL = ("name", "description", "vehicle", "belief", "plant", "controller", "reference",
+             "initial", "simulation", "batch")
+SIM_FIELDS = ("duration", "dt", "engine", "control", "control_rate", "log_rate", "rtol", "atol",
+              "tilt_margin_deg")
+
+
+def _table(d: dict, key: str) -> dict:
+    v = d.get(key, {})
+    if not isinstance(v, dict):
+        raise ConfigError(f"[{key}] must be a table")
+    return v
+
+
+def _call(section: str, factory: Callable, params: dict) -> Any:
+    """Call factory(**params), turning unknown or bad keywords into ConfigError."""
+    sig = inspect.signature(factory)
+    allowed = [n for n, p in sig.parameters.items() if p.kind is not p.VAR_KEYWORD]
+    reject_unknown(section, params, allowed)
+    try:
+        return factory(**params)
+    except ConfigError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{section}: {exc}") from exc
+
+
+def vehicle_from_table(section: str, table: dict, base: VehicleParams | None = None
+                       ) -> VehicleParams:
+    """A VehicleParams from a [vehicle]-like table (fields of VehicleParams)."""
+    reject_unknown(section, table, VehicleParams.field_names())
+    base = base or VehicleParams()
+    try:
+        t = dict(table)
+        if "external_force" in t:
+            t["external_force"] = require_vector(f"{section}.external_force",
+                                                 t["external_force"], 3)
+        return base.replace(**t)
+    except ConfigError as exc:
+        raise ConfigError(str(exc).replace("vehicle.", f"{section}.", 1)) from exc
+
+
+def reference_from_table(table: dict) -> refs.Trajectory:
+    """A Trajectory from a [reference] table: ``type`` plus that trajectory's parameters."""
+    params = dict(table)
+    kind = require_choice("reference.type", params.pop("type", "paper"), REFERENCES)
+    return _call("reference", REFERENCES[kind], params)
+
+
+def initial_from_table(table: dict) -> InitialState:
+    reject_unknown("initial", table, ("position", "velocity", "euler", "euler_deg", "rates"))
+    t = dict(table)
+    if "euler_deg" in t:
+        if "euler" in t:
+            raise ConfigError("initial: give either euler (rad) or euler_deg, not both")
+        t["euler"] = [math.radians(v) for v in require_vector("initial.euler_deg",
+                                                               t.pop("euler_deg"), 3)]
+    return InitialState(**t)
+
+
+def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
+    """Build a validated Scenario from a parsed scenario file."""
+    if not isinstance(d, dict):
+        raise ConfigError("a scenario must be a table")
+    reject_unknown("", d, TOP_LEVEL)
+    vehicle = vehicle_from_table("vehicle", _table(d, "vehicle"))
+    belief = vehicle_from_table("belief", _table(d, "belief"), base=vehicle)
+    plant = _table(d, "plant")
+    reject_unknown("plant", plant, ("model",))
+    ctab = dict(_table(d, "controller"))
+    ctype = require_choice("controller.type", ctab.get("type", "paper"), CONTROLLERS)
+    controller = CONTROLLERS[ctype].from_config(ctab, belief)
+    sim = _table(d, "simulation")
+    reject_unknown("simulation", sim, SIM_FIELDS)
+    return Scenario(
+        vehicle=vehicle,
+        plant_model=plant.get("model", "eq9"),
+        controller=controller,
+        reference=reference_from_table(_table(d, "reference")),
+        initial=initial_from_table(_table(d, "initial")),
+        name=str(name or d.get("name", "scenario")),
+        **sim,
+    )
+
+
+def read_scenario_dict(path: str | Path) -> dict:
+    """Parse a scenario TOML file into a dict (errors name the file)."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise ConfigError(f"scenario file not found: {path}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file."""
+    d = read_scenario_dict(path)
+    try:
+        return scenario_from_dict(d, name=d.get("name", Path(path).stem))
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
+
+
+def packaged_scenario(name: str) -> Path:
+    """Path of a scenario shipped with the package (``scenarios/NAME.toml``)."""
+    p = Path(__file__).parent / "scenarios" / f"{name}.toml"
+    if not p.exists():
+        avail = sorted(q.stem for q in p.parent.glob("*.toml"))
+        raise ConfigError(f"no packaged scenario {name!r}; available: {', '.join(avail)}")
+    return p
+
+
+def set_dotted(d: dict, key: str, value: Any) -> dict:
+    """A deep copy of ``d`` with ``key`` ('initial.position[0]', 'vehicle.mass') set to value."""
+    out = copy.deepcopy(d)
+    parts = key.split(".")
+    node = out
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"{key}: {part!r} is not a table")
+    last = parts[-1]
+    if last.endswith("]") and "[" in last:
+        name, idx = last[:-1].split("[")
+        seq = list(node.get(name, []))
+        i = int(idx)
+        if i >= len(seq):
+            raise ConfigError(f"{key}: index {i} out of range (field has {len(seq)} entries)")
+        seq[i] = value
+        node[name] = seq
+    else:
+        node[last] = value
+    return out
