@@ -1,0 +1,114 @@
+"""Figures: the paper's Section IV panels (Figs. 2-6) and overlays of several runs."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; no display needed
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .results import SimulationResult  # noqa: E402
+
+_STYLE = {"linewidth": 1.2}
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _two_panels(title_top: str, title_bottom: str):
+    fig, (a, b) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    a.set_title(title_top)
+    b.set_title(title_bottom)
+    b.set_xlabel("Time (s)")
+    for ax in (a, b):
+        ax.grid(True, alpha=0.3)
+    return fig, a, b
+
+
+def paper_figures(res: SimulationResult, outdir: str | Path, prefix: str = "fig") -> list[Path]:
+    """Figs. 2-6 of the paper, same panels, as PNG files in ``outdir``."""
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    t, e = res.t, res.errors()
+    paths = []
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(t, e["x"], "-", label="$e_x$", **_STYLE)
+    ax.plot(t, e["y"], "--", label="$e_y$", **_STYLE)
+    ax.set(title="Tracking error", xlabel="Time (s)", ylabel="Position error (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    paths.append(_save(fig, out / f"{prefix}2_error_xy.png"))
+
+    fig, a, b = _two_panels("Tracking error ($e_z$)", r"Tracking error ($e_\psi$)")
+    a.plot(t, e["z"], **_STYLE)
+    a.set_ylabel("Z position error (m)")
+    b.plot(t, e["psi"], **_STYLE)
+    b.set_ylabel("Orientation error (rad)")
+    paths.append(_save(fig, out / f"{prefix}3_error_z_psi.png"))
+
+    fig, a, b = _two_panels("Total thrust", "Moment around x")
+    a.plot(t, res.wrench[:, 0], **_STYLE)
+    a.set_ylabel("Applied force (N)")
+    b.plot(t, res.wrench[:, 1], **_STYLE)
+    b.set_ylabel("Applied moment (Nm)")
+    paths.append(_save(fig, out / f"{prefix}4_thrust_L.png"))
+
+    fig, a, b = _two_panels("Moment around y", "Moment around z")
+    a.plot(t, res.wrench[:, 2], **_STYLE)
+    a.set_ylabel("Applied moment (Nm)")
+    b.plot(t, res.wrench[:, 3], **_STYLE)
+    b.set_ylabel("Applied moment (Nm)")
+    paths.append(_save(fig, out / f"{prefix}5_M_N.png"))
+
+    fig, a, b = _two_panels("Orientation around x and y", "Angular rate around x and y")
+    a.plot(t, res["phi"], "-", label=r"$\phi$", **_STYLE)
+    a.plot(t, res["theta"], "--", label=r"$\theta$", **_STYLE)
+    a.set_ylabel("Orientation (rad)")
+    a.legend()
+    b.plot(t, res["p"], "-", label="p", **_STYLE)
+    b.plot(t, res["q"], "--", label="q", **_STYLE)
+    b.set_ylabel("Angular rate (rad/s)")
+    b.legend()
+    paths.append(_save(fig, out / f"{prefix}6_attitude.png"))
+    return paths
+
+
+def overlay(results: Mapping[str, SimulationResult], path: str | Path,
+            title: str = "Tracking errors") -> Path:
+    """Tracking errors (x, y, z, ψ; log scale of |e|) of several labelled runs on one figure."""
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    names = (("x", "|e_x| (m)"), ("y", "|e_y| (m)"), ("z", "|e_z| (m)"), ("psi", "|e_ψ| (rad)"))
+    for label, res in results.items():
+        e = res.errors()
+        for ax, (k, _) in zip(axes, names, strict=True):
+            ax.semilogy(res.t, np.maximum(np.abs(e[k]), 1e-12), label=label, **_STYLE)
+    for ax, (_, ylabel) in zip(axes, names, strict=True):
+        ax.set_ylabel(ylabel)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_title(title)
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("Time (s)")
+    return _save(fig, Path(path))
+
+
+def path_figure(results: Mapping[str, SimulationResult], path: str | Path) -> Path:
+    """Horizontal path (x, y) of each run against the reference of the first."""
+    fig, ax = plt.subplots(figsize=(6, 6))
+    first = next(iter(results.values()))
+    ax.plot(first.ref[:, 1, 0], first.ref[:, 0, 0], "k:", label="reference")
+    for label, res in results.items():
+        ax.plot(res["y"], res["x"], label=label, **_STYLE)
+    ax.set(xlabel="y (m, east)", ylabel="x (m, north)", title="Horizontal path")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, Path(path))

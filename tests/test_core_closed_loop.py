@@ -1,0 +1,116 @@
+"""Closed loop on the paper's experiment: completion, decay, engine agreement, domain stops."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import quadtrack as qt
+from quadtrack.closedloop import closed_loop_eval
+from quadtrack.engines import run_adaptive
+from quadtrack.layout import IVZ, IXC, NX
+
+
+def test_paper_experiment_completes_and_errors_decay(paper_run):
+    res = paper_run
+    assert res.ok and res.t_end == pytest.approx(40.0)
+    assert res.t.size == 4001  # 100 Hz log
+    e = res.errors()
+    first, last = res.t < 10.0, res.t >= 30.0
+    # measured (make test): last-10-s max |e| x 0.0997 m, y 0.112 m, z 0.0586 m
+    for axis, bound in (("x", 0.15), ("y", 0.15), ("z", 0.08)):
+        assert np.abs(e[axis][last]).max() < bound, axis
+        assert np.sqrt(np.mean(e[axis][last] ** 2)) < 0.02 * np.sqrt(np.mean(e[axis][first] ** 2))
+    # yaw law of Remark 2 (PD on ψ − ψ_d, D on r) lags ψ_d = sin 0.2t by a bounded 0.262 rad
+    assert np.abs(e["psi"]).max() < 0.3
+
+
+def test_rk4_and_solve_ivp_agree_on_paper_experiment(paper_scenario, paper_run):
+    ref = run_adaptive(paper_scenario)
+    assert ref.ok
+    # measured: 2e-8 on every state
+    np.testing.assert_allclose(paper_run.x, ref.x, atol=1e-6)
+    np.testing.assert_allclose(paper_run.wrench, ref.wrench, atol=1e-6)
+
+
+def test_rk4_and_solve_ivp_agree_under_zero_order_hold(paper_scenario):
+    sc = paper_scenario.with_(control="zoh", control_rate=100.0, duration=10.0)
+    a, b = qt.simulate(sc, engine="rk4"), qt.simulate(sc, engine="adaptive")
+    assert a.ok and b.ok
+    np.testing.assert_allclose(a.x, b.x, atol=1e-6)
+    # and ZOH at 100 Hz really differs from continuous control
+    c = qt.simulate(sc.with_(control="continuous"))
+    assert np.abs(c.x - a.x).max() > 1e-3
+
+
+def test_commands_ignore_vertical_velocity(paper_scenario):
+    """Changing only ż changes no controller output: the law cannot read it."""
+    ctrl = paper_scenario.controller
+    rk, RP = paper_scenario.reference.compiled_spec()
+    P, C, O = paper_scenario.vehicle.to_array(), ctrl.param_array(), ctrl.option_array()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        x = np.zeros(NX)
+        x[:12] = rng.normal(0, [3, 3, 3, 1, 1, 1, 0.4, 0.4, 1, 0.5, 0.5, 0.5])
+        x[IXC:IXC + 3] = rng.normal(0, 2, 3)
+        outs = []
+        for vz in (x[IVZ], x[IVZ] + 7.3):
+            x[IVZ] = vz
+            ref, u, w, ua, dx = np.empty((4, 5)), np.empty(4), np.empty(4), np.empty(4), \
+                np.empty(NX)
+            closed_loop_eval(3.0, x, 0, P, C, O, rk, RP, ref, u, w, ua, dx)
+            outs.append((u.copy(), dx[IXC:].copy(), dx[2]))
+        np.testing.assert_array_equal(outs[0][0], outs[1][0])
+        np.testing.assert_array_equal(outs[0][1], outs[1][1])
+        assert outs[0][2] != outs[1][2]  # ż itself did change
+    assert "vz" not in qt.Measurement.__dataclass_fields__
+
+
+def test_tilt_limit_stops_with_status_and_keeps_data(paper_scenario):
+    """The paper's design on the rigid-body plant leaves the domain (see also test_rigid_body)."""
+    res = qt.simulate(paper_scenario.with_(plant_model="rigid"))
+    assert res.status_name == "tilt_limit"
+    assert 5.0 < res.t_end < 40.0
+    assert res.t[-1] == pytest.approx(res.t_end)
+    assert np.all(np.isfinite(res.x))
+    limit = math.radians(89.0)
+    assert max(abs(res["phi"][-1]), abs(res["theta"][-1])) >= limit
+    assert np.all(np.abs(res.x[:-1, 6:8]) < limit)
+    assert "stopped" in res.message
+
+
+class Broken(qt.Trajectory):
+    """A trajectory that turns non-finite at t = 2 s."""
+
+    def at(self, t):
+        out = np.zeros((4, 5))
+        out[2, 0] = -1.0 if t < 2.0 else math.nan
+        return out
+
+
+@pytest.mark.parametrize("engine", ["rk4", "adaptive"])
+def test_non_finite_stops_with_status_and_keeps_finite_data(engine):
+    sc = qt.Scenario(reference=Broken(), initial=qt.InitialState(position=(0, 0, -1.0)),
+                     duration=5.0)
+    res = qt.simulate(sc, engine=engine)
+    assert res.status_name == "non_finite"
+    assert 1.9 <= res.t_end <= 2.01
+    assert np.all(np.isfinite(res.x))
+    assert res.t[-1] <= 2.0
+
+
+def test_initial_state_outside_domain_stops_at_once():
+    sc = qt.Scenario(initial=qt.InitialState(euler=(math.radians(89.5), 0, 0)), duration=1.0)
+    res = qt.simulate(sc)
+    assert res.status_name == "tilt_limit" and res.t_end == 0.0 and res.t.size == 1
+
+
+def test_rotor_limits_are_felt_by_the_plant(paper_scenario):
+    lim = paper_scenario.vehicle.replace(omega_min=5.0, omega_max=60.0)
+    res = qt.simulate(paper_scenario.with_(vehicle=lim))
+    assert res.omega.max() <= 60.0 + 1e-12 and res.omega.min() >= 5.0 - 1e-12
+    assert res.wrench[:, 0].max() <= 4 * lim.k_t * 60.0**2 + 1e-9
+    # the commanded thrust exceeded what the rotors could give at some point
+    assert (res.wrench_cmd[:, 0] > res.wrench[:, 0] + 1e-6).any()
