@@ -58,21 +58,49 @@ def accumulate_series(t, X, R, t_final):
     return acc
 
 
-def summarize(acc: np.ndarray) -> dict[str, dict[str, float]]:
-    """Accumulator → {axis: {rms, peak, last_quarter_max, last_10s_max}}."""
+def summarize(acc: np.ndarray, t_end: float = math.inf, t_final: float = 0.0
+              ) -> dict[str, dict[str, float]]:
+    """Accumulator → {axis: {rms, peak, last_quarter_max, last_10s_max}}.
+
+    A run that stopped before the last quarter (or the last 10 s) of its requested
+    duration t_final has no value there: nan, not 0.
+    """
     out = {}
     for a, name in enumerate(AXES):
         n = acc[a, A_COUNT]
         out[name] = {
             "rms": math.sqrt(acc[a, A_SUMSQ] / n) if n else math.nan,
             "peak": float(acc[a, A_PEAK]),
-            "last_quarter_max": float(acc[a, A_LASTQ]),
-            "last_10s_max": float(acc[a, A_LAST10]),
+            "last_quarter_max": float(acc[a, A_LASTQ]) if t_end >= 0.75 * t_final
+            else math.nan,
+            "last_10s_max": float(acc[a, A_LAST10]) if t_end >= t_final - 10.0 else math.nan,
         }
     return out
 
 
-def metrics(result, duration: float | None = None) -> dict:
+def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float:
+    """First time after which |err| stays ≤ tol to the end of the run (nan if never)."""
+    bad = np.flatnonzero(np.abs(err) > tol)
+    if bad.size == 0:
+        return float(t[0]) if t.size else math.nan
+    if bad[-1] == t.size - 1:
+        return math.nan
+    return float(t[bad[-1] + 1])
+
+
+def saturation_time(result, atol: float = 1e-9) -> float:
+    """Time [s] during which at least one rotor sat at a speed limit (0 without limits)."""
+    info = result.info.get("rotor_limits")
+    if not info or result.t.size < 2:
+        return 0.0
+    lo, hi = info
+    w = result.omega
+    at = np.any((w <= lo + atol) | (w >= hi - atol), axis=1)
+    dt = np.diff(result.t)
+    return float(np.sum(dt[at[:-1]]))
+
+
+def metrics(result, duration: float | None = None, settle_tol: float = 0.1) -> dict:
     """Metrics of a SimulationResult: status, per-axis errors, actuator peaks."""
     t_final = float(duration if duration is not None else result.info.get("duration",
                                                                           result.t_end))
@@ -83,7 +111,7 @@ def metrics(result, duration: float | None = None) -> dict:
         "t_end": result.t_end,
         "duration": t_final,
         "engine": result.engine,
-        "errors": summarize(acc),
+        "errors": summarize(acc, result.t_end, t_final),
         "peaks": {
             "thrust_max": float(w[:, 0].max()) if len(w) else math.nan,
             "thrust_min": float(w[:, 0].min()) if len(w) else math.nan,
@@ -93,5 +121,11 @@ def metrics(result, duration: float | None = None) -> dict:
             "tilt_abs_max_deg": float(np.degrees(np.abs(result.x[:, 6:8]).max()))
             if len(w) else math.nan,
         },
+        "settling_time": settling_time(
+            result.t, np.max(np.abs(np.stack([result.x[:, i] - result.ref[:, i, 0]
+                                              for i in range(3)])), axis=0), settle_tol)
+        if len(w) else math.nan,
+        "settle_tol": settle_tol,
+        "rotor_saturation_time": saturation_time(result),
     }
     return out

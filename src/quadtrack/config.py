@@ -38,7 +38,7 @@ REFERENCES: dict[str, Callable[..., refs.Trajectory]] = {
     "lemniscate": refs.Lemniscate,
 }
 
-TOP_LEVEL = ("name", "description", "vehicle", "belief", "plant", "controller", "reference",
+TOP_LEVEL = ("extends", "name", "description", "vehicle", "belief", "plant", "controller", "reference",
              "initial", "simulation", "batch")
 SIM_FIELDS = ("duration", "dt", "engine", "control", "control_rate", "log_rate", "rtol", "atol",
               "tilt_margin_deg")
@@ -122,16 +122,42 @@ def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
     )
 
 
-def read_scenario_dict(path: str | Path) -> dict:
-    """Parse a scenario TOML file into a dict (errors name the file)."""
+def deep_merge(base: dict, over: dict) -> dict:
+    """``base`` with ``over`` merged in, tables recursively, other values replaced."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def read_scenario_dict(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict:
+    """Parse a scenario TOML file into a dict (errors name the file).
+
+    ``extends = "other.toml"`` (relative to this file) starts from that scenario and
+    overrides only the fields given here.
+    """
     path = Path(path)
     try:
         with path.open("rb") as fh:
-            return tomllib.load(fh)
+            d = tomllib.load(fh)
     except FileNotFoundError as exc:
         raise ConfigError(f"scenario file not found: {path}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    base = d.pop("extends", None)
+    if base is None:
+        return d
+    if not isinstance(base, str):
+        raise ConfigError(f"{path}: extends must be a file name, got {base!r}")
+    bpath = (path.parent / base).resolve()
+    if bpath in _seen:
+        raise ConfigError(f"{path}: extends forms a cycle through {bpath}")
+    parent = read_scenario_dict(bpath, (*_seen, path.resolve()))
+    parent.pop("name", None)
+    return deep_merge(parent, d)
 
 
 def load_scenario(path: str | Path) -> Scenario:

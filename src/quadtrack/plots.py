@@ -112,3 +112,29 @@ def path_figure(results: Mapping[str, SimulationResult], path: str | Path) -> Pa
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     return _save(fig, Path(path))
+
+
+def erratum_figure(paper_design: SimulationResult, rigid_design: SimulationResult,
+                   path: str | Path) -> Path:
+    """The paper's eq-9 design vs the rigid-body design, both on the rigid-body plant."""
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for res, label, ls in ((paper_design, "paper's eq-9 design", "-"),
+                           (rigid_design, "rigid-body design", "--")):
+        e = res.errors()
+        axes[0].plot(res.t, e["x"], ls, label=f"$e_x$, {label}", **_STYLE)
+        axes[0].plot(res.t, e["y"], ls, label=f"$e_y$, {label}", **_STYLE)
+        axes[1].plot(res.t, np.degrees(res["phi"]), ls, label=rf"$\phi$, {label}", **_STYLE)
+        axes[1].plot(res.t, np.degrees(res["theta"]), ls, label=rf"$\theta$, {label}", **_STYLE)
+        axes[2].plot(res.t, res.wrench[:, 0], ls, label=f"$T_T$, {label}", **_STYLE)
+    if not paper_design.ok:
+        for ax in axes:
+            ax.axvline(paper_design.t_end, color="r", alpha=0.4)
+        axes[1].annotate(f"tilt limit at t = {paper_design.t_end:.1f} s",
+                         (paper_design.t_end, 80), ha="right", color="r")
+    axes[0].set(ylabel="error (m)", title="Rigid-body plant, paper's experiment")
+    axes[1].set(ylabel="angle (deg)")
+    axes[2].set(ylabel="thrust (N)", xlabel="Time (s)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    return _save(fig, Path(path))

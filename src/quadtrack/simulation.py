@@ -138,6 +138,9 @@ class Scenario:
             "control": self.control,
             "control_rate": self.control_rate if self.control == "zoh" else None,
             "engine": self.engine,
+            "rotor_limits": ([self.vehicle.omega_min or 0.0,
+                              self.vehicle.omega_max if self.vehicle.omega_max is not None
+                              else math.inf] if self.vehicle.has_rotor_limits else None),
         }
 
 

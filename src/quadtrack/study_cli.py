@@ -1,0 +1,109 @@
+"""CLI subcommands over several runs: ``variants`` (issue 3) and ``compare`` (issue 5)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tomllib
+from pathlib import Path
+
+from .config import ConfigError, load_scenario
+from .controllers import CONTROLLERS
+from .plots import erratum_figure, overlay, path_figure
+from .simulation import simulate
+from .study import (
+    leave_one_out,
+    markdown_table,
+    replace_between_markers,
+    run_variants,
+    table_row,
+    write_table,
+)
+
+README_COLUMNS = ("variant", "plant", "status", "t_end", "rms_x", "rms_y", "rms_z", "rms_psi",
+                  "last10_x", "last10_y", "last10_z", "last10_psi",
+                  "thrust_max", "L_abs_max", "M_abs_max", "N_abs_max")
+
+
+def cmd_variants(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    runs = run_variants()
+    rows = [table_row(label, sc, res) for label, sc, res in runs]
+    write_table(rows, out, "variants")
+    loo = leave_one_out()
+    loo_rows = [table_row(label, sc, res) for label, sc, res in loo]
+    write_table(loo_rows, out, "options_leave_one_out")
+    overlay({f"{lbl} / {sc.plant_model}": res for lbl, sc, res in runs},
+            out / "fig_variants_errors.png", title="Paper experiment: variants")
+    erratum_figure(runs[1][2], runs[2][2], out / "fig_erratum.png")
+    path_figure({f"{lbl} / {sc.plant_model}": res for lbl, sc, res in runs[1:3]},
+                out / "fig_erratum_path.png")
+    print(markdown_table(rows, README_COLUMNS))
+    print(markdown_table(loo_rows, README_COLUMNS))
+    if args.readme:
+        ok1 = replace_between_markers(args.readme, "variants-table",
+                                      markdown_table(rows, README_COLUMNS))
+        ok2 = replace_between_markers(args.readme, "options-table",
+                                      markdown_table(loo_rows, README_COLUMNS))
+        print(f"updated {args.readme}" if ok1 and ok2 else f"markers not found in {args.readme}")
+    print(f"wrote {out}/variants.csv, variants.md, options_leave_one_out.*, figures")
+    return 0
+
+
+def parse_controller_spec(spec: str) -> tuple[str, dict]:
+    """'paper:design=rigid:yaw=exact' → ('paper', {'design': 'rigid', 'yaw': 'exact'})."""
+    name, *opts = spec.strip().split(":")
+    if name not in CONTROLLERS:
+        raise ConfigError(f"--controllers: unknown controller {name!r}; allowed: "
+                          f"{', '.join(sorted(CONTROLLERS))}")
+    table: dict = {"type": name}
+    for o in opts:
+        if "=" not in o:
+            raise ConfigError(f"--controllers: option {o!r} of {name} must be key=value")
+        k, v = o.split("=", 1)
+        try:
+            table[k] = tomllib.loads(f"v = {v}")["v"]
+        except tomllib.TOMLDecodeError:
+            table[k] = v
+    return name, table
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    base = load_scenario(args.scenario)
+    belief = base.controller.belief
+    out = Path(args.out)
+    results, rows = {}, []
+    for spec in args.controllers.split(","):
+        name, table = parse_controller_spec(spec)
+        ctrl = CONTROLLERS[name].from_config(table, belief)
+        sc = base.with_(controller=ctrl)
+        res = simulate(sc)
+        label = spec.strip()
+        results[label] = res
+        rows.append(table_row(label, sc, res))
+        print(f"{label:<40} {res.message}")
+    write_table(rows, out, "compare")
+    overlay(results, out / "fig_compare_errors.png", title=f"{base.name}: controllers")
+    path_figure(results, out / "fig_compare_path.png")
+    (out / "compare.json").write_text(json.dumps(rows, indent=2, default=float) + "\n")
+    print(markdown_table(rows))
+    print(f"wrote {out}/compare.csv, compare.md, compare.json and figures")
+    return 0
+
+
+def register(sub) -> None:
+    """Add the ``variants`` and ``compare`` subcommands to the main parser."""
+    p = sub.add_parser("variants", help="issue-3 ladder: paper, erratum, each option, table")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--readme", default=None,
+                   help="also rewrite the tables between markers in this README")
+    p.set_defaults(func=cmd_variants)
+
+    p = sub.add_parser("compare", help="several controllers on one scenario's plant and "
+                       "reference")
+    p.add_argument("scenario")
+    p.add_argument("--controllers", required=True,
+                   help="comma-separated names with optional options, e.g. "
+                        "'paper:design=rigid,geometric,pid'")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_compare)
