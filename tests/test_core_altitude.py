@@ -55,7 +55,6 @@ def test_closed_loop_in_xi_coordinates(feedforward, z1, z2, zh2, s11, s12, phi, 
     ref = qt.PaperTrajectory().at(t)
     zd = ref[2]
     z = zd[0] + z1
-    vz = zd[1] + z2
     meas = Measurement(x=1.0, y=2.0, z=z, vx=0.1, vy=-0.2, phi=phi, theta=theta, psi=0.3,
                        p=0.1, q=-0.1, r=0.05)
     u, dxc = ctrl.command(meas, [zh2, s11, s12], ref)

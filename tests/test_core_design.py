@@ -37,7 +37,7 @@ def _terms(design, eps, om):
 def test_design_terms_match_finite_differences(name, phi, theta, psi, p, q, r):
     d = DESIGNS[name]
     eps, om = np.array([phi, theta, psi]), np.array([p, q, r])
-    N, M, MdO = _terms(d, eps, om)
+    _, M, MdO = _terms(d, eps, om)
     ed = np.array(euler_rates(phi, theta, p, q, r))
     h = 1e-6
     Np, _, _ = _terms(d, eps + h * ed, om)

@@ -38,8 +38,8 @@ REFERENCES: dict[str, Callable[..., refs.Trajectory]] = {
     "lemniscate": refs.Lemniscate,
 }
 
-TOP_LEVEL = ("extends", "name", "description", "vehicle", "belief", "plant", "controller", "reference",
-             "initial", "simulation", "batch")
+TOP_LEVEL = ("extends", "name", "description", "vehicle", "belief", "plant", "controller",
+             "reference", "initial", "simulation", "batch")
 SIM_FIELDS = ("duration", "dt", "engine", "control", "control_rate", "log_rate", "rtol", "atol",
               "tilt_margin_deg")
 

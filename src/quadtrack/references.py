@@ -86,7 +86,7 @@ def _ppoly_eval(rp, t, out) -> None:
 def _table_eval(rp, t, out) -> None:
     t0, dt, n = rp[0], rp[1], int(rp[2])
     u = (t - t0) / dt
-    i = int(math.floor(u))
+    i = math.floor(u)
     i = min(max(i, 0), n - 2)
     w = min(max(u - i, 0.0), 1.0)
     base = 3
@@ -148,7 +148,7 @@ class Trajectory:
         return self._spec
 
     def tabulate(self, t0: float, dt: float, n: int) -> tuple[int, np.ndarray]:
-        """A compiled TABLE spec sampling this trajectory at t0 + i·dt, i < n (exact on the grid)."""
+        """A compiled TABLE spec sampling at t0 + i·dt, i < n (exact on the grid)."""
         ts = t0 + dt * np.arange(n)
         vals = self.evaluate(ts).reshape(n, -1)
         return REF_TABLE, np.concatenate(([t0, dt, float(n)], vals.ravel()))

@@ -74,9 +74,7 @@ class Scenario:
         if not 0.0 < self.tilt_margin_deg < 90.0:
             raise ConfigError(f"simulation.tilt_margin_deg must be in (0, 90), got "
                               f"{self.tilt_margin_deg}")
-        if self.control == "zoh":
-            self.hold_steps  # validates
-        self.log_every  # validates
+        _ = self.hold_steps, self.log_every  # both validate their ratio to dt
         if not isinstance(self.controller, Controller):
             raise ConfigError("controller must be a quadtrack Controller")
         if not isinstance(self.reference, Trajectory):
@@ -85,11 +83,11 @@ class Scenario:
     # --- derived numerics ---------------------------------------------------
     @property
     def n_steps(self) -> int:
-        return int(round(self.duration / self.dt))
+        return round(self.duration / self.dt)
 
     @staticmethod
     def _ratio(field_name: str, period: float, dt: float) -> int:
-        k = int(round(period / dt))
+        k = round(period / dt)
         if k < 1 or abs(k * dt - period) > 1e-9 * max(period, 1.0):
             raise ConfigError(f"{field_name}: its period {period:g} s must be a whole multiple of "
                               f"simulation.dt = {dt:g} s")

@@ -23,8 +23,8 @@ from ..validation import (
     require_positive,
 )
 from ..vehicle import VehicleParams
-from .base import Controller
 from .altitude import altitude_s, estimator_derivative, gamma_rates
+from .base import Controller
 from .planar import DESIGN_MODELS, YAW_MODES, planar_torques
 from .saturation import GAMMA_READINGS, gamma_plus
 
@@ -109,7 +109,8 @@ class PaperGains:
         """Gains that place the closed-loop poles of the altitude, estimator, planar and yaw loops.
 
         Altitude: λ² + k_d λ + k_p; estimator: λ³ − Γ11λ² − Γ12λ − Γ13;
-        planar: λ⁴ + K_j λ³ + K_a λ² + K_d λ + K_p; yaw (default: altitude poles) λ² + k_dψ λ + k_pψ.
+        planar: λ⁴ + K_j λ³ + K_a λ² + K_d λ + K_p;
+        yaw (default: the altitude poles): λ² + k_dψ λ + k_pψ.
         """
         def char(poles):
             c = np.real(np.poly(np.asarray(poles, dtype=complex)))

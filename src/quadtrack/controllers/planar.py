@@ -57,7 +57,8 @@ def design_N_jacobian(design: int, phi: float, theta: float, psi: float, fd: flo
     v1, v2 = tt, -tf * sect
     v1_t, v1_tt = sect2, 2.0 * sect2 * tt
     v2_f, v2_t = -secf2 * sect, -tf * sect * tt
-    v2_ff, v2_ft, v2_tt = -2.0 * secf2 * tf * sect, -secf2 * sect * tt, -tf * sect * (tt * tt + sect2)
+    v2_ff, v2_ft = -2.0 * secf2 * tf * sect, -secf2 * sect * tt
+    v2_tt = -tf * sect * (tt * tt + sect2)
     # R_z v, R_z' v with R_z = [[c, -s], [s, c]], R_z' = [[-s, -c], [c, -s]]
     n1 = -(cp * v1 - sp * v2)
     n2 = -(sp * v1 + cp * v2)

@@ -48,7 +48,7 @@ def adaptive_run(x0, t_final, t_log, hold_period, loop: _Loop, tilt_limit, rtol,
     """
     status = domain_status(x0, tilt_limit)
     if status != STATUS_OK:
-        ref, uc, om, ua = loop.sample(0.0, x0)
+        _, uc, om, ua = loop.sample(0.0, x0)
         return (np.array([0.0]), x0[None, :].copy(), ua[None], uc[None], om[None], status, 0.0)
     ev = _tilt_event(tilt_limit)
     if hold_period == 0.0:
@@ -76,7 +76,7 @@ def adaptive_run(x0, t_final, t_log, hold_period, loop: _Loop, tilt_limit, rtol,
 
 def _adaptive_zoh(x0, t_final, t_log, period, loop, tilt_limit, rtol, atol, method, ev):
     pm, P, C, O, _, _ = loop.args
-    nper = int(round(t_final / period))
+    nper = round(t_final / period)
     x = x0.copy()
     out_t, out_x, out_u, out_uc, out_w = [], [], [], [], []
     status, t_end = STATUS_OK, t_final
