@@ -18,14 +18,14 @@ run: $(STAMP)
 	$(BIN)/quadtrack reproduce --out out/paper
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks scripts
+	$(BIN)/ruff check src tests scripts $(wildcard benchmarks)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_benchmarks.py --out benchmarks/results.json
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks scripts
+	$(BIN)/ruff check src tests scripts $(wildcard benchmarks)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

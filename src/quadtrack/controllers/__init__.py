@@ -6,4 +6,5 @@ from .paper import Measurement, PaperController, PaperGains, PaperOptions
 #: Controllers selectable by name in scenario files ([controller] type = "...").
 CONTROLLERS: dict[str, type[Controller]] = {"paper": PaperController}
 
-__all__ = ["CONTROLLERS", "Controller", "Measurement", "PaperController", "PaperGains", "PaperOptions"]
+__all__ = ["CONTROLLERS", "Controller", "Measurement", "PaperController", "PaperGains",
+           "PaperOptions"]
