@@ -5,7 +5,18 @@ a velocity-free estimator, partial feedback linearization of the planar position
 on a 6-DOF rotorcraft model, with fast compiled simulation.
 """
 
-from .controllers import Measurement, PaperController, PaperGains, PaperOptions
+from .controllers import (
+    CascadedPIDController,
+    FullStatePaperController,
+    GeometricController,
+    GeometricGains,
+    Measurement,
+    PaperController,
+    PaperGains,
+    PaperOptions,
+    PIDGains,
+)
+from .minsnap import MinimumSnap
 from .references import (
     Circle,
     Harmonic,
@@ -24,13 +35,19 @@ from .vehicle import VehicleParams
 __version__ = "0.1.0"
 
 __all__ = [
+    "CascadedPIDController",
     "Circle",
+    "FullStatePaperController",
+    "GeometricController",
+    "GeometricGains",
     "Harmonic",
     "Helix",
     "Hover",
     "InitialState",
     "Lemniscate",
     "Measurement",
+    "MinimumSnap",
+    "PIDGains",
     "PaperController",
     "PaperGains",
     "PaperOptions",

@@ -24,6 +24,7 @@ from typing import Any
 
 from . import references as refs
 from .controllers import CONTROLLERS
+from .minsnap import MinimumSnap
 from .simulation import InitialState, Scenario
 from .validation import ConfigError, reject_unknown, require_choice, require_vector
 from .vehicle import VehicleParams
@@ -36,6 +37,7 @@ REFERENCES: dict[str, Callable[..., refs.Trajectory]] = {
     "circle": refs.Circle,
     "helix": refs.Helix,
     "lemniscate": refs.Lemniscate,
+    "minsnap": MinimumSnap,
 }
 
 TOP_LEVEL = ("extends", "name", "description", "vehicle", "belief", "plant", "controller",

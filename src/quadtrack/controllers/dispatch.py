@@ -1,10 +1,17 @@
-"""Compiled dispatch from a controller kind to its law: the one entry every engine calls."""
+"""Compiled dispatch from a controller kind to its law: the one entry every engine calls.
+
+Kinds: 0 the paper's law (:mod:`.paper`), 1 geometric SE(3) (:mod:`.geometric`),
+2 cascaded PID (:mod:`.pid`), 3 full-state variant of the paper's law (:mod:`.fullstate`).
+"""
 
 from __future__ import annotations
 
 from numba import njit
 
+from .fullstate import CTRL_FULLSTATE, fullstate_output, fullstate_state_derivative
+from .geometric import CTRL_GEOMETRIC, geometric_output, geometric_state_derivative
 from .paper import paper_output, paper_state_derivative
+from .pid import CTRL_PID, pid_output, pid_state_derivative
 
 CTRL_PAPER = 0
 
@@ -21,6 +28,12 @@ def controller_output(x, xc, ref, C, O, u, dxc) -> None:
     kind = O[0]
     if kind == CTRL_PAPER:
         paper_output(paper_measurement(x), xc, ref, C, O, u, dxc)
+    elif kind == CTRL_GEOMETRIC:
+        geometric_output(x, xc, ref, C, O, u, dxc)
+    elif kind == CTRL_PID:
+        pid_output(x, xc, ref, C, O, u, dxc)
+    elif kind == CTRL_FULLSTATE:
+        fullstate_output(paper_measurement(x), x[5], xc, ref, C, O, u, dxc)
 
 
 @njit(cache=True)
@@ -29,3 +42,9 @@ def controller_state_derivative(x, xc, ref, u, C, O, dxc) -> None:
     kind = O[0]
     if kind == CTRL_PAPER:
         paper_state_derivative(paper_measurement(x), xc, ref, u, C, O, dxc)
+    elif kind == CTRL_GEOMETRIC:
+        geometric_state_derivative(x, xc, ref, u, C, O, dxc)
+    elif kind == CTRL_PID:
+        pid_state_derivative(x, xc, ref, u, C, O, dxc)
+    elif kind == CTRL_FULLSTATE:
+        fullstate_state_derivative(paper_measurement(x), x[5], xc, ref, u, C, O, dxc)
