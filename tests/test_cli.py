@@ -86,3 +86,20 @@ def test_not_toml_and_missing_file(tmp_path, capsys):
     assert "not valid TOML" in capsys.readouterr().err
     assert main(["validate", str(tmp_path / "nope.toml")]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_gains_command_prints_table2_as_toml(capsys):
+    import tomllib
+    from dataclasses import asdict
+
+    from quadtrack import PaperGains
+
+    assert main(["gains"]) == 0
+    table = tomllib.loads(capsys.readouterr().out)["controller"]["gains"]
+    for k, v in asdict(PaperGains()).items():
+        assert table[k] == pytest.approx(v, rel=1e-12), k
+    assert main(["gains", "--planar=-1,-1,-1,-1"]) == 0
+    table = tomllib.loads(capsys.readouterr().out)["controller"]["gains"]
+    assert (table["Kj"], table["Ka"], table["Kd"], table["Kp"]) == pytest.approx((4, 6, 4, 1))
+    assert main(["gains", "--planar=1,-1,-1,-1"]) == 2
+    assert "negative real parts" in capsys.readouterr().err

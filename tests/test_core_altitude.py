@@ -39,7 +39,8 @@ def test_printed_A_is_closed_loop_and_hurwitz_with_table2_poles():
 
 def test_gains_from_poles_reproduce_table2():
     g = qt.PaperGains.from_poles()
-    for f in ("kp", "kd", "Gamma11", "Gamma12", "Gamma13", "Kp", "Kd", "Ka", "Kj", "kp_psi"):
+    for f in ("kp", "kd", "Gamma11", "Gamma12", "Gamma13", "Kp", "Kd", "Ka", "Kj", "kp_psi",
+              "kd_psi"):
         assert getattr(g, f) == pytest.approx(getattr(G, f), rel=1e-12), f
 
 

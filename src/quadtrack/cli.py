@@ -45,6 +45,31 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _poles(text: str, field: str) -> list[complex]:
+    try:
+        return [complex(v.replace("i", "j")) for v in text.split(",")]
+    except ValueError as exc:
+        raise ConfigError(f"{field}: expected comma-separated numbers such as -1.5,-1.75, "
+                          f"got {text!r}") from exc
+
+
+def cmd_gains(args: argparse.Namespace) -> int:
+    """Print PaperGains placing the given poles, as a [controller.gains] TOML table."""
+    from dataclasses import asdict
+
+    from .controllers import PaperGains
+
+    g = PaperGains.from_poles(
+        altitude=_poles(args.altitude, "--altitude"), estimator=_poles(args.estimator,
+                                                                       "--estimator"),
+        planar=_poles(args.planar, "--planar"),
+        yaw=_poles(args.yaw, "--yaw") if args.yaw else None, sigma=args.sigma, delta=args.delta)
+    print("[controller.gains]")
+    for k, v in asdict(g).items():
+        print(f"{k} = {v!r}")
+    return 0
+
+
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--engine", choices=ENGINES, default=None,
@@ -70,6 +95,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("validate", help="check a scenario file without running it")
     p.add_argument("scenario")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("gains", help="gains of the paper's law from desired closed-loop poles",
+                       description="Pole placement for the paper's law. Give negative poles "
+                       "with '=', e.g. --planar=-1,-1,-1.5,-2 (complex as -1+0.5j).")
+    p.add_argument("--altitude", default="-1.5,-1.75", help="2 poles (λ² + k_d λ + k_p)")
+    p.add_argument("--estimator", default="-1.5,-1.75,-2.5", help="3 poles of the estimator")
+    p.add_argument("--planar", default="-0.5,-0.5,-0.75,-1.25", help="4 planar poles")
+    p.add_argument("--yaw", default=None, help="2 yaw poles (default: those of Table 2)")
+    p.add_argument("--sigma", type=float, default=10.0)
+    p.add_argument("--delta", type=float, default=1.02)
+    p.set_defaults(func=cmd_gains)
 
     for mod in ("batch_cli", "study_cli"):
         try:

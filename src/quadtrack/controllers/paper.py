@@ -109,8 +109,8 @@ class PaperGains:
         """Gains that place the closed-loop poles of the altitude, estimator, planar and yaw loops.
 
         Altitude: λ² + k_d λ + k_p; estimator: λ³ − Γ11λ² − Γ12λ − Γ13;
-        planar: λ⁴ + K_j λ³ + K_a λ² + K_d λ + K_p;
-        yaw (default: the altitude poles): λ² + k_dψ λ + k_pψ.
+        planar: λ⁴ + K_j λ³ + K_a λ² + K_d λ + K_p; yaw: λ² + k_dψ λ + k_pψ (default: the
+        poles of Table 2's k_pψ = 2.625, k_dψ = 3.5, i.e. −1.75 ± √0.4375).
         """
         def char(poles):
             c = np.real(np.poly(np.asarray(poles, dtype=complex)))
@@ -121,10 +121,11 @@ class PaperGains:
         a = char(altitude)
         e = char(estimator)
         pl = char(planar)
-        yw = char(altitude if yaw is None else yaw)
-        return cls(kp=a[2], kd=a[1], Gamma11=-e[1], Gamma12=-e[2], Gamma13=-e[3],
-                   Kp=pl[4], Kd=pl[3], Ka=pl[2], Kj=pl[1], kp_psi=yw[2], kd_psi=yw[1],
-                   sigma=sigma, delta=delta)
+        yw = char((-1.75 - 0.4375**0.5, -1.75 + 0.4375**0.5) if yaw is None else yaw)
+        f = float
+        return cls(kp=f(a[2]), kd=f(a[1]), Gamma11=-f(e[1]), Gamma12=-f(e[2]), Gamma13=-f(e[3]),
+                   Kp=f(pl[4]), Kd=f(pl[3]), Ka=f(pl[2]), Kj=f(pl[1]), kp_psi=f(yw[2]),
+                   kd_psi=f(yw[1]), sigma=sigma, delta=delta)
 
 
 @dataclass(frozen=True)
