@@ -5,6 +5,10 @@ a velocity-free estimator, partial feedback linearization of the planar position
 on a 6-DOF rotorcraft model, with fast compiled simulation.
 """
 
+from ._cache import configure_numba_cache
+
+NUMBA_CACHE_DIR = configure_numba_cache()
+
 from .controllers import (
     CascadedPIDController,
     FullStatePaperController,
