@@ -49,27 +49,46 @@ def rotor_reactive_moment(omega: float, k_q: float) -> float:
 
 
 @njit(cache=True)
-def wrench_from_squared_speeds(w2, veh, out) -> None:
-    """(T_T, L, M, N) from (ω1², …, ω4²) with layout and spin above (eq 8)."""
+def wrench_from_squared_speeds_scalar(w0: float, w1: float, w2: float, w3: float, veh):
+    """(T_T, L, M, N) from (ω1², …, ω4²) with layout and spin above (eq 8); a tuple."""
     kt, kq, arm = veh[V_KT], veh[V_KQ], veh[V_ARM]
-    out[0] = kt * (w2[0] + w2[1] + w2[2] + w2[3])
-    out[1] = arm * kt * (w2[2] - w2[0])
-    out[2] = arm * kt * (w2[1] - w2[3])
-    out[3] = kq * (w2[0] - w2[1] + w2[2] - w2[3])
+    return (kt * (w0 + w1 + w2 + w3), arm * kt * (w2 - w0), arm * kt * (w1 - w3),
+            kq * (w0 - w1 + w2 - w3))
+
+
+@njit(cache=True)
+def squared_speeds_from_wrench_scalar(u0: float, u1: float, u2: float, u3: float, veh):
+    """Exact inverse of :func:`wrench_from_squared_speeds_scalar` (may give ω² < 0)."""
+    kt, kq, arm = veh[V_KT], veh[V_KQ], veh[V_ARM]
+    a = u0 / (4.0 * kt)
+    b = u1 / (2.0 * arm * kt)
+    c = u2 / (2.0 * arm * kt)
+    d = u3 / (4.0 * kq)
+    return a - b + d, a + c - d, a + b + d, a - c - d
+
+
+@njit(cache=True)
+def wrench_from_squared_speeds(w2, veh, out) -> None:
+    """(T_T, L, M, N) from (ω1², …, ω4²) with layout and spin above (eq 8), into ``out``."""
+    out[0], out[1], out[2], out[3] = wrench_from_squared_speeds_scalar(w2[0], w2[1], w2[2],
+                                                                       w2[3], veh)
 
 
 @njit(cache=True)
 def squared_speeds_from_wrench(u, veh, out) -> None:
-    """Exact inverse of :func:`wrench_from_squared_speeds` (may give ω² < 0)."""
-    kt, kq, arm = veh[V_KT], veh[V_KQ], veh[V_ARM]
-    a = u[0] / (4.0 * kt)
-    b = u[1] / (2.0 * arm * kt)
-    c = u[2] / (2.0 * arm * kt)
-    d = u[3] / (4.0 * kq)
-    out[0] = a - b + d
-    out[1] = a + c - d
-    out[2] = a + b + d
-    out[3] = a - c - d
+    """Exact inverse of :func:`wrench_from_squared_speeds` (may give ω² < 0), into ``out``."""
+    out[0], out[1], out[2], out[3] = squared_speeds_from_wrench_scalar(u[0], u[1], u[2], u[3],
+                                                                       veh)
+
+
+@njit(cache=True)
+def _rotor_speed(w2: float, limits: bool, wmin: float, wmax: float):
+    """(ω reported, ω² applied) of one rotor for a commanded ω² (see :func:`actuate`)."""
+    if limits:
+        w = math.sqrt(w2) if w2 > 0.0 else 0.0
+        w = min(max(w, wmin), wmax)
+        return w, w * w
+    return math.copysign(math.sqrt(abs(w2)), w2), w2
 
 
 @njit(cache=True)
@@ -80,16 +99,15 @@ def actuate(u_cmd, veh_belief, veh_true, omega_out, u_out) -> None:
     with the true ones. With rotor limits on (veh_true), commanded speeds are
     clipped to [ω_min, ω_max]. With limits off the actuator is ideal: the squared
     speeds may be negative and ``omega_out`` reports sign(ω²)·√|ω²|.
+    (Allocation-free: it runs at every RK4 stage.)
     """
-    w2 = np.empty(4)
-    squared_speeds_from_wrench(u_cmd, veh_belief, w2)
+    c0, c1, c2, c3 = squared_speeds_from_wrench_scalar(u_cmd[0], u_cmd[1], u_cmd[2], u_cmd[3],
+                                                       veh_belief)
     limits = veh_true[V_LIMITS] > 0.5
-    for i in range(4):
-        if limits:
-            w = math.sqrt(w2[i]) if w2[i] > 0.0 else 0.0
-            w = min(max(w, veh_true[V_WMIN]), veh_true[V_WMAX])
-            omega_out[i] = w
-            w2[i] = w * w
-        else:
-            omega_out[i] = math.copysign(math.sqrt(abs(w2[i])), w2[i])
-    wrench_from_squared_speeds(w2, veh_true, u_out)
+    wmin, wmax = veh_true[V_WMIN], veh_true[V_WMAX]
+    omega_out[0], a0 = _rotor_speed(c0, limits, wmin, wmax)
+    omega_out[1], a1 = _rotor_speed(c1, limits, wmin, wmax)
+    omega_out[2], a2 = _rotor_speed(c2, limits, wmin, wmax)
+    omega_out[3], a3 = _rotor_speed(c3, limits, wmin, wmax)
+    u_out[0], u_out[1], u_out[2], u_out[3] = wrench_from_squared_speeds_scalar(a0, a1, a2, a3,
+                                                                               veh_true)

@@ -11,7 +11,14 @@ from .fixed_step import rk4_run
 
 
 def compiled_reference(scenario) -> tuple[int, np.ndarray]:
-    """The reference as a compiled kernel; custom trajectories are tabulated at dt/2."""
+    """The reference as a compiled kernel (kind, parameters) for the compiled engines.
+
+    Supported natively: the HARMONIC kernel (paper eq 19, hover, circle, helix,
+    lemniscate, any :class:`~quadtrack.references.Harmonic`) and the PPOLY kernel
+    (smooth step, piecewise polynomials such as minimum-snap trajectories). Any other
+    Python :class:`~quadtrack.references.Trajectory` is tabulated at dt/2 over the run
+    (TABLE kernel: exact at every RK4 stage time, linear in between).
+    """
     spec = scenario.reference.compiled_spec()
     if spec is not None:
         return spec
@@ -56,4 +63,6 @@ def run_adaptive(scenario) -> SimulationResult:
     return _result(scenario, "adaptive", *out)
 
 
-__all__ = ["compiled_reference", "run_adaptive", "run_rk4"]
+from .batch import BatchResult, run_batch  # noqa: E402  (needs run_rk4 defined above)
+
+__all__ = ["BatchResult", "compiled_reference", "run_adaptive", "run_batch", "run_rk4"]

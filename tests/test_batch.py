@@ -1,0 +1,186 @@
+"""Batch engine, engine agreement and the ``quadtrack batch`` command."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadtrack.analysis import metrics
+from quadtrack.batch_cli import register
+from quadtrack.config import load_scenario
+from quadtrack.engines import run_adaptive, run_batch, run_rk4
+from quadtrack.layout import STATUS_OK, STATUS_TILT
+from quadtrack.simulation import InitialState
+from quadtrack.validation import ConfigError
+
+PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper.toml"
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_scenario(PAPER)
+
+
+def _state_gap(a, b) -> np.ndarray:
+    """Max |a − b| per plant state over the common logged instants."""
+    n = min(len(a.t), len(b.t))
+    assert np.allclose(a.t[:n], b.t[:n], rtol=0, atol=1e-12)
+    return np.abs(a.x[:n, :12] - b.x[:n, :12]).max(axis=0)
+
+
+def test_rk4_matches_adaptive_on_paper_experiment(paper):
+    # measured: position 1.1e-8 m, velocity 6e-9 m/s, angles 1.2e-9 rad, rates 1.4e-8 rad/s
+    a, r = run_adaptive(paper), run_rk4(paper)
+    assert a.status == r.status == STATUS_OK
+    gap = _state_gap(a, r)
+    assert gap[:3].max() < 1e-6
+    assert gap[3:6].max() < 1e-6
+    assert gap[6:9].max() < 1e-7
+    assert gap[9:12].max() < 1e-6
+
+
+def test_rk4_matches_adaptive_zoh_short(paper):
+    # 1 kHz zero-order hold, 2 s (the adaptive ZOH engine is one solve_ivp per period)
+    s = paper.with_(control="zoh", control_rate=1000.0, duration=2.0)
+    gap = _state_gap(run_adaptive(s), run_rk4(s))
+    assert gap.max() < 1e-9  # measured over 40 s: 2.5e-11
+
+
+def test_rk4_matches_adaptive_random_initial_states(paper):
+    # measured: position ≤ 1.6e-8 m, velocity ≤ 3.5e-8 m/s over 10 s
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        ini = InitialState(position=tuple(np.array([10.0, 0, 0]) + rng.uniform(-2, 2, 3)),
+                           euler=tuple(rng.uniform(-0.2, 0.2, 3)))
+        s = paper.with_(initial=ini, duration=10.0)
+        a, r = run_adaptive(s), run_rk4(s)
+        assert a.status == r.status == STATUS_OK
+        gap = _state_gap(a, r)
+        assert gap[:6].max() < 1e-6
+        assert gap[6:].max() < 1e-6
+
+
+def _assert_metrics_equal(m_single: dict, m_batch: dict, rel: float = 1e-12) -> None:
+    assert m_single["status"] == m_batch["status"]
+    assert m_single["t_end"] == pytest.approx(m_batch["t_end"], rel=rel, abs=1e-12)
+    for axis, vals in m_single["errors"].items():
+        for k, v in vals.items():
+            assert m_batch["errors"][axis][k] == pytest.approx(v, rel=rel, abs=1e-300,
+                                                               nan_ok=True), (axis, k)
+    for k, v in m_single["peaks"].items():
+        assert m_batch["peaks"][k] == pytest.approx(v, rel=rel, abs=1e-300), k
+
+
+def test_batch_of_one_equals_single_run(paper):
+    s = paper.with_(duration=10.0)
+    b = run_batch([s], keep_series=[0])
+    assert len(b) == 1
+    _assert_metrics_equal(metrics(run_rk4(s)), b.metrics(0))
+    np.testing.assert_array_equal(b.series[0].x, run_rk4(s).x)
+
+
+def test_batch_zoh_equals_single_run(paper):
+    s = paper.with_(duration=5.0, control="zoh", control_rate=100.0)
+    _assert_metrics_equal(metrics(run_rk4(s)), run_batch([s]).metrics(0))
+
+
+def test_diverging_run_does_not_disturb_others(paper):
+    base = paper.with_(duration=5.0)
+    bad = base.with_(initial=InitialState(position=(10.0, 0.0, 0.0),
+                                          euler=(math.radians(88.5), 0.0, 0.0),
+                                          rates=(5.0, 0.0, 0.0)))
+    other = base.with_(initial=InitialState(position=(12.0, 1.0, 0.0), euler=(0.2, -0.1, 0.0)))
+    runs = [base, bad, other, bad.with_(control="zoh", control_rate=500.0)]
+    b = run_batch(runs, chunk=3)
+    assert list(b.status) == [STATUS_OK, STATUS_TILT, STATUS_OK, STATUS_TILT]
+    for i, s in enumerate(runs):
+        _assert_metrics_equal(metrics(run_rk4(s)), b.metrics(i))
+    summ = b.summary()
+    assert summ["status_counts"]["completed"] == 2
+    assert summ["status_counts"]["tilt_limit"] == 2
+    tab = b.table()
+    assert list(tab["status"]) == ["completed", "tilt_limit", "completed", "tilt_limit"]
+    assert b.t_end[1] < 0.1
+    assert np.isnan(tab["e_x_last_quarter_max"][1]) and np.isfinite(tab["e_x_peak"][1])
+
+
+def test_batch_table_and_csv(paper, tmp_path):
+    runs = [paper.with_(duration=2.0), paper.with_(duration=2.0, plant_model="rigid")]
+    b = run_batch(runs, params={"plant": np.array(["eq9", "rigid"])})
+    rows = b.rows()
+    assert rows[1]["plant"] == "rigid" and rows[0]["index"] == 0
+    p = b.to_csv(tmp_path / "runs.csv")
+    with p.open() as fh:
+        got = list(csv.DictReader(fh))
+    assert len(got) == 2 and got[1]["status"] == "completed"
+    assert float(got[0]["e_x_rms"]) == pytest.approx(rows[0]["e_x_rms"], rel=1e-9)
+
+
+def _cli(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="quadtrack")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def test_batch_cli_writes_outputs(tmp_path):
+    out = tmp_path / "batch"
+    rc = _cli(["batch", str(PAPER), "--samples", "8", "--seed", "3",
+               "--vary", "initial.position[0]=uniform(5,15)",
+               "--vary", "belief.mass=normal(0.74,0.02)",
+               "--vary", "simulation.duration=5", "--out", str(out), "--keep", "1",
+               "--no-progress"])
+    assert rc == 0
+    with (out / "runs.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 8
+    assert {"index", "initial.position[0]", "belief.mass", "status", "t_end",
+            "e_x_rms", "thrust_max"} <= set(rows[0])
+    assert all(5.0 <= float(r["initial.position[0]"]) <= 15.0 for r in rows)
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["runs"] == 8 and sum(summ["status_counts"].values()) == 8
+    assert (out / "series" / "run_00000.csv").exists()
+    # a single run of sample 0 reproduces its row
+    base = load_scenario(PAPER)
+    s = base.with_(duration=5.0, initial=InitialState(
+        position=(float(rows[0]["initial.position[0]"]), 0.0, 0.0), euler=base.initial.euler))
+    s = s.with_(controller=s.controller.__class__(
+        belief=s.vehicle.replace(mass=float(rows[0]["belief.mass"])),
+        gains=s.controller.gains, options=s.controller.options))
+    m = metrics(run_rk4(s))
+    assert float(rows[0]["e_x_rms"]) == pytest.approx(m["errors"]["x"]["rms"], rel=1e-8)
+
+
+def test_batch_table_in_scenario_file(tmp_path):
+    text = PAPER.read_text() + (
+        '\n[batch]\nsamples = 3\nseed = 2\n'
+        'vary = {"initial.position[1]" = "choice(-1,0,1)", "simulation.duration" = 1.0}\n')
+    f = tmp_path / "mc.toml"
+    f.write_text(text)
+    assert _cli(["batch", str(f), "--out", str(tmp_path / "o"), "--no-progress"]) == 0
+    with (tmp_path / "o" / "runs.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3
+    assert {float(r["initial.position[1]"]) for r in rows} <= {-1.0, 0.0, 1.0}
+
+
+@pytest.mark.parametrize("vary, needle", [
+    ("vehicle.mas=1.0", "vehicle.mas"),
+    ("controller.gains.kq=normal(1,2)", "controller.gains.kq"),
+    ("vehicle.mass=gauss(1,2)", "vehicle.mass"),
+    ("initial.position[7]=1", "initial.position[7]"),
+    ("vehicle.mass", "vehicle.mass"),
+])
+def test_batch_cli_bad_vary_names_field(tmp_path, vary, needle):
+    with pytest.raises(ConfigError) as exc:
+        _cli(["batch", str(PAPER), "--samples", "2", "--vary", vary,
+              "--out", str(tmp_path / "x"), "--no-progress"])
+    msg = str(exc.value)
+    assert needle in msg
+    assert "normal(mu,sd)" in msg or "dotted path" in msg
