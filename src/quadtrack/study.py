@@ -50,6 +50,7 @@ COLUMNS = ("variant", "plant", "status", "t_end",
            "rms_x", "rms_y", "rms_z", "rms_psi",
            "peak_x", "peak_y", "peak_z", "peak_psi",
            "last10_x", "last10_y", "last10_z", "last10_psi",
+           "lastq_x", "lastq_y", "lastq_z", "lastq_psi",
            "thrust_max", "L_abs_max", "M_abs_max", "N_abs_max",
            "settling_time", "rotor_saturation_time")
 
@@ -64,6 +65,7 @@ def table_row(label: str, scenario: Scenario, res: SimulationResult) -> dict:
         row[f"rms_{axis}"] = e["rms"]
         row[f"peak_{axis}"] = e["peak"]
         row[f"last10_{axis}"] = e["last_10s_max"]
+        row[f"lastq_{axis}"] = e["last_quarter_max"]
     row.update({k: m["peaks"][k] for k in ("thrust_max", "L_abs_max", "M_abs_max", "N_abs_max")})
     row["settling_time"] = m["settling_time"]
     row["rotor_saturation_time"] = m["rotor_saturation_time"]

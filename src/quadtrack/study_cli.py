@@ -25,6 +25,12 @@ README_COLUMNS = ("variant", "plant", "status", "t_end", "rms_x", "rms_y", "rms_
                   "thrust_max", "L_abs_max", "M_abs_max", "N_abs_max")
 
 
+COMPARE_COLUMNS = ("variant", "status", "rms_x", "rms_y", "rms_z", "rms_psi",
+                   "peak_x", "peak_y", "peak_z", "lastq_x", "lastq_y", "lastq_z", "lastq_psi",
+                   "settling_time",
+                   "thrust_max", "L_abs_max", "M_abs_max", "N_abs_max", "rotor_saturation_time")
+
+
 def cmd_variants(args: argparse.Namespace) -> int:
     out = Path(args.out)
     runs = run_variants()
@@ -73,12 +79,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
     belief = base.controller.belief
     out = Path(args.out)
     results, rows = {}, []
-    for spec in args.controllers.split(","):
+    specs = args.controllers.split(",")
+    labels = args.labels.split(",") if args.labels else [s.strip() for s in specs]
+    if len(labels) != len(specs):
+        raise ConfigError(f"--labels: give one label per controller ({len(specs)}), "
+                          f"got {len(labels)}")
+    for spec, label in zip(specs, labels, strict=True):
         name, table = parse_controller_spec(spec)
         ctrl = CONTROLLERS[name].from_config(table, belief)
         sc = base.with_(controller=ctrl)
         res = simulate(sc)
-        label = spec.strip()
         results[label] = res
         rows.append(table_row(label, sc, res))
         print(f"{label:<40} {res.message}")
@@ -87,6 +97,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     path_figure(results, out / "fig_compare_path.png")
     (out / "compare.json").write_text(json.dumps(rows, indent=2, default=float) + "\n")
     print(markdown_table(rows))
+    if args.readme:
+        ok = replace_between_markers(args.readme, "compare-table",
+                                     markdown_table(rows, COMPARE_COLUMNS))
+        print(f"updated {args.readme}" if ok else f"markers not found in {args.readme}")
     print(f"wrote {out}/compare.csv, compare.md, compare.json and figures")
     return 0
 
@@ -105,5 +119,8 @@ def register(sub) -> None:
     p.add_argument("--controllers", required=True,
                    help="comma-separated names with optional options, e.g. "
                         "'paper:design=rigid,geometric,pid'")
+    p.add_argument("--labels", default=None, help="comma-separated labels for the table")
     p.add_argument("--out", required=True)
+    p.add_argument("--readme", default=None,
+                   help="also rewrite the table between compare-table markers in this README")
     p.set_defaults(func=cmd_compare)
