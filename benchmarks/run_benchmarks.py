@@ -1,0 +1,212 @@
+"""Benchmarks of the compiled engine, the adaptive reference engine and the batch engine.
+
+Run with ``make bench`` (``.venv/bin/python benchmarks/run_benchmarks.py --out
+benchmarks/results.json``). Prints a table and writes JSON with machine info.
+
+Measured:
+
+* the paper's experiment (scenarios/paper.toml: 40 s, RK4 at 1 kHz), wall time and
+  real-time factor after warm-up (median of repeats), controller at every RK4 stage
+  and with a 1 kHz zero-order hold, on the compiled engine and on the adaptive
+  solve_ivp reference engine, and their ratio;
+* first-call time (compile or cache load) in a fresh subprocess with a cold numba
+  cache (new NUMBA_CACHE_DIR) and again with that cache warm;
+* batch throughput (runs/s) and peak RSS (getrusage high-water mark, in a
+  subprocess per N) for N = 1,000 and 10,000 paper runs with varied initial states.
+
+Targets on the 2-core reference machine: paper experiment ≤ 20 ms (2000× real time),
+batches ≥ 100 runs/s, peak memory < 1 GB at N = 10,000.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper.toml"
+
+# --- code run in subprocesses ---------------------------------------------------
+_FIRST_CALL = r"""
+import json, time, sys
+t0 = time.perf_counter()
+from quadtrack.config import load_scenario
+from quadtrack.engines import run_batch, run_rk4
+t1 = time.perf_counter()
+sc = load_scenario(sys.argv[1]).with_(duration=0.01)
+t2 = time.perf_counter(); run_rk4(sc); t3 = time.perf_counter()
+run_rk4(sc.with_(control="zoh", control_rate=1000.0)); t4 = time.perf_counter()
+run_batch([sc, sc]); t5 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "rk4_first_call_s": t3 - t2,
+                  "rk4_zoh_first_call_s": t4 - t3, "batch_first_call_s": t5 - t4}))
+"""
+
+_BATCH = r"""
+import json, resource, sys, time
+import numpy as np
+from collections.abc import Sequence
+from quadtrack.config import load_scenario
+from quadtrack.engines import run_batch
+from quadtrack.simulation import InitialState
+
+class Varied(Sequence):
+    # lazy: scenario i is built on access (bounded memory for large N)
+    def __init__(self, base, n, seed):
+        rng = np.random.default_rng(seed)
+        self.base, self.n = base, n
+        self.dp = rng.uniform(-2.0, 2.0, (n, 3))
+        self.de = rng.uniform(-0.2, 0.2, (n, 3))
+    def __len__(self):
+        return self.n
+    def __getitem__(self, i):
+        b = self.base.initial
+        return self.base.with_(initial=InitialState(
+            position=tuple(np.add(b.position, self.dp[i])),
+            euler=tuple(np.add(b.euler, self.de[i]))))
+
+n = int(sys.argv[2])
+base = load_scenario(sys.argv[1])
+run_batch(Varied(base.with_(duration=0.05), 4, 0))  # warm-up (load compiled code)
+rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t0 = time.perf_counter()
+res = run_batch(Varied(base, n, 1), chunk=256)
+wall = time.perf_counter() - t0
+rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"n": n, "wall_s": wall, "runs_per_s": n / wall,
+                  "peak_rss_mb": rss1 / 1024.0, "rss_before_batch_mb": rss0 / 1024.0,
+                  "status_counts": res.summary()["status_counts"]}))
+"""
+
+
+def _machine() -> dict:
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numba
+    import numpy
+    import scipy
+
+    return {"date": _dt.datetime.now().isoformat(timespec="seconds"),
+            "platform": platform.platform(), "cpu": cpu, "cores": os.cpu_count(),
+            "numba_threads": numba.config.NUMBA_NUM_THREADS,
+            "python": platform.python_version(), "numpy": numpy.__version__,
+            "scipy": scipy.__version__, "numba": numba.__version__,
+            "loadavg_at_start": os.getloadavg()}
+
+
+def _median_time(fn, repeats: int) -> tuple[float, list[float]]:
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), ts
+
+
+def bench_paper(repeats: int, adaptive_repeats: int, adaptive_zoh_repeats: int) -> dict:
+    """Paper experiment on both engines, continuous control and 1 kHz ZOH."""
+    from quadtrack.config import load_scenario
+    from quadtrack.engines import run_adaptive, run_rk4
+
+    sc = load_scenario(PAPER)
+    zoh = sc.with_(control="zoh", control_rate=1000.0)
+    out = {}
+    for label, s in (("continuous", sc), ("zoh_1kHz", zoh)):
+        run_rk4(s)  # warm-up
+        med, ts = _median_time(lambda s=s: run_rk4(s), repeats)
+        reps = adaptive_repeats if label == "continuous" else adaptive_zoh_repeats
+        run_adaptive(s.with_(duration=0.05))  # warm-up
+        amed, ats = _median_time(lambda s=s: run_adaptive(s), reps)
+        out[label] = {"duration_s": s.duration, "rk4_wall_s": med, "rk4_all_s": ts,
+                      "rk4_realtime_factor": s.duration / med,
+                      "adaptive_wall_s": amed, "adaptive_all_s": ats,
+                      "adaptive_realtime_factor": s.duration / amed,
+                      "adaptive_over_rk4": amed / med}
+    return out
+
+
+def _py(code: str, *args: str, env: dict | None = None) -> dict:
+    e = dict(os.environ)
+    e.update(env or {})
+    e["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + e.get("PYTHONPATH", "")
+    p = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                       env=e, check=False)
+    if p.returncode != 0:
+        raise RuntimeError(f"benchmark subprocess failed:\n{p.stderr}")
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def bench_compile() -> dict:
+    """First call with a cold numba cache (fresh dir), then with that cache warm."""
+    with tempfile.TemporaryDirectory(prefix="qt-numba-cache-") as d:
+        env = {"NUMBA_CACHE_DIR": d}
+        cold = _py(_FIRST_CALL, str(PAPER), env=env)
+        warm = _py(_FIRST_CALL, str(PAPER), env=env)
+    return {"cold": cold, "warm": warm}
+
+
+def bench_batch(sizes: Sequence[int]) -> list[dict]:
+    return [_py(_BATCH, str(PAPER), str(n)) for n in sizes]
+
+
+def _fmt(results: dict) -> str:
+    lines = []
+    for label, r in results["paper"].items():
+        lines.append(f"paper {label:11s} rk4 {1e3 * r['rk4_wall_s']:8.1f} ms "
+                     f"({r['rk4_realtime_factor']:7.0f}x RT)   adaptive "
+                     f"{1e3 * r['adaptive_wall_s']:8.1f} ms ({r['adaptive_realtime_factor']:6.0f}x"
+                     f" RT)   adaptive/rk4 {r['adaptive_over_rk4']:6.1f}")
+    c = results.get("compile")
+    if c:
+        for k in ("cold", "warm"):
+            v = c[k]
+            lines.append(f"first call, {k} cache: import {v['import_s']:.2f} s, rk4 "
+                         f"{v['rk4_first_call_s']:.2f} s, rk4 zoh {v['rk4_zoh_first_call_s']:.2f}"
+                         f" s, batch {v['batch_first_call_s']:.2f} s")
+    for b in results.get("batch", []):
+        lines.append(f"batch N={b['n']:6d}: {b['wall_s']:8.1f} s, {b['runs_per_s']:7.1f} runs/s, "
+                     f"peak RSS {b['peak_rss_mb']:.0f} MB ({b['status_counts']})")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
+    ap.add_argument("--repeats", type=int, default=7, help="repeats of the compiled runs")
+    ap.add_argument("--adaptive-repeats", type=int, default=3)
+    ap.add_argument("--adaptive-zoh-repeats", type=int, default=1,
+                    help="the adaptive ZOH run is one solve_ivp per control period (slow)")
+    ap.add_argument("--batch-sizes", type=int, nargs="*", default=[1000, 10000])
+    ap.add_argument("--skip-compile", action="store_true")
+    args = ap.parse_args(argv)
+    sys.path.insert(0, str(ROOT / "src"))
+    results: dict = {"machine": _machine()}
+    results["paper"] = bench_paper(args.repeats, args.adaptive_repeats, args.adaptive_zoh_repeats)
+    print(_fmt(results), flush=True)
+    if not args.skip_compile:
+        results["compile"] = bench_compile()
+    results["batch"] = bench_batch(args.batch_sizes)
+    results["machine"]["loadavg_at_end"] = os.getloadavg()
+    print(_fmt(results))
+    Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
