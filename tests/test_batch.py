@@ -184,3 +184,20 @@ def test_batch_cli_bad_vary_names_field(tmp_path, vary, needle):
     msg = str(exc.value)
     assert needle in msg
     assert "normal(mu,sd)" in msg or "dotted path" in msg
+
+
+def test_non_finite_run_in_kernel_is_isolated(paper):
+    # a NaN belief mass (impossible through validation; injected into the packed arrays)
+    # makes the thrust command non-finite: that run reports non_finite, the others are exact
+    from quadtrack.engines.batch import _run_chunk, pack
+    from quadtrack.layout import STATUS_NONFINITE, V_M
+
+    s = paper.with_(duration=3.0)
+    arrs = pack([s, s, s])
+    arrs["C"][1, V_M] = np.nan
+    status, t_end, acc, _ = _run_chunk(arrs)
+    assert list(status) == [STATUS_OK, STATUS_NONFINITE, STATUS_OK]
+    assert t_end[1] == 0.0 and t_end[0] == t_end[2] == 3.0
+    ref = run_batch([s]).acc[0]
+    np.testing.assert_array_equal(acc[0], ref)
+    np.testing.assert_array_equal(acc[2], ref)
