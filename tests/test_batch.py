@@ -201,3 +201,29 @@ def test_non_finite_run_in_kernel_is_isolated(paper):
     ref = run_batch([s]).acc[0]
     np.testing.assert_array_equal(acc[0], ref)
     np.testing.assert_array_equal(acc[2], ref)
+
+
+def test_mixed_batch_ragged_parameters(monkeypatch):
+    # every registered controller (ragged C, O), a tabulated Python trajectory (long RP)
+    # and chunks cut short by the packing budget: each run equals its single run
+    import quadtrack.engines.batch as batch
+    from quadtrack.config import read_scenario_dict, scenario_from_dict
+    from quadtrack.controllers import CONTROLLERS
+    from quadtrack.references import Circle, Trajectory
+
+    class PyCircle(Trajectory):
+        def at(self, t):
+            return Circle().at(t)
+
+    d = read_scenario_dict(PAPER)
+    d["simulation"]["duration"] = 2.0
+    d["plant"] = {"model": "rigid"}
+    runs = []
+    for ct in CONTROLLERS:
+        dd = dict(d, controller={"type": ct} if ct != "paper" else d["controller"])
+        runs.append(scenario_from_dict(dd))
+    runs.append(runs[0].with_(reference=PyCircle()))
+    monkeypatch.setattr(batch, "PACK_BUDGET", 10_000)
+    b = run_batch(runs, chunk=3)
+    for i, s in enumerate(runs):
+        _assert_metrics_equal(metrics(run_rk4(s)), b.metrics(i))

@@ -22,7 +22,8 @@ Every run uses the compiled RK4 engine whatever ``scenario.engine`` says.
 
 References: the HARMONIC and PPOLY kernels run natively; other Python trajectories
 are tabulated at dt/2 per run (:func:`quadtrack.engines.compiled_reference`), which
-costs memory (≈ 160 bytes per RK4 step) during the chunk.
+costs memory (≈ 160 bytes per RK4 step) during the chunk; chunks are cut short so the
+packed tables stay under :data:`PACK_BUDGET` bytes.
 """
 
 from __future__ import annotations
@@ -72,6 +73,19 @@ def batch_kernel(X0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
                              dummy2, True, t_final[r], acc[r], peaks[r])
         status[r] = st
         t_end[r] = te
+
+
+#: Bytes of packed reference tables per chunk before a chunk is cut short (tabulated
+#: Python trajectories take ≈ 160 bytes per RK4 step per run).
+PACK_BUDGET = 256 * 2**20
+
+
+def _reference_bytes(s) -> int:
+    """Packed size of a scenario's reference parameters (large only when tabulated)."""
+    spec = s.reference.compiled_spec()
+    if spec is not None:
+        return 8 * int(np.asarray(spec[1]).size)
+    return 8 * (3 + 20 * (2 * s.n_steps + 1))
 
 
 def _pad(rows: list[np.ndarray], dtype) -> np.ndarray:
@@ -262,15 +276,26 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
 
         bar = tqdm(total=n, unit="run", desc="batch", leave=True)
     try:
-        for lo in range(0, n, chunk):
-            hi = min(n, lo + chunk)
-            arrs = pack([scenarios[i] for i in range(lo, hi)])
+        lo = 0
+        while lo < n:
+            # at most ``chunk`` runs, and at most ~PACK_BUDGET bytes of reference tables
+            batch_runs, nbytes = [], 0
+            while lo + len(batch_runs) < n and len(batch_runs) < chunk:
+                s = scenarios[lo + len(batch_runs)]
+                nbytes += _reference_bytes(s)
+                if batch_runs and nbytes > PACK_BUDGET:
+                    break
+                batch_runs.append(s)
+            hi = lo + len(batch_runs)
+            arrs = pack(batch_runs)
+            del batch_runs
             st, te, ac, pk = _run_chunk(arrs)
             status[lo:hi], t_end[lo:hi], acc[lo:hi], peaks[lo:hi] = st, te, ac, pk
             duration[lo:hi] = arrs["t_final"]
             del arrs
             if bar is not None:
                 bar.update(hi - lo)
+            lo = hi
     finally:
         if bar is not None:
             bar.close()
