@@ -19,12 +19,12 @@ Structure (one copy of each piece, shared by the single-run and the batch engine
   :mod:`quadtrack.engines.batch` — many runs in parallel (summaries only); both
   call :func:`rk4_loop`.
 
-Compiled-code caching: every function is ``njit(cache=True)``; the machine code is
-written to numba's disk cache (``__pycache__`` next to the sources, or
-``NUMBA_CACHE_DIR``) on first use, so a second process loads it instead of
-compiling (``benchmarks/run_benchmarks.py`` measures both). Numba keys a cache entry
-on the source file of the *entry* function only: after editing a shared hot-path
-module, clear the caches (``find src -name '*.nbi' -delete``) to be safe.
+Compiled-code caching: every function is ``njit(cache=True)`` (the batch kernel also
+``parallel=True``); the machine code is written to numba's disk cache on first use, so
+a second process loads it instead of compiling (``benchmarks/run_benchmarks.py``
+measures both: ≈ 16 s + 6 s cold, ≈ 0.2 s warm). The cache directory is chosen by
+:mod:`quadtrack._cache` (keyed by a hash of the package source, so an edit in a callee's
+file cannot leave stale machine code; ``NUMBA_CACHE_DIR`` set by the user wins).
 
 References the compiled engine runs: the HARMONIC and PPOLY kernels of
 :mod:`quadtrack.references` natively (paper eq 19, hover, circle, helix, lemniscate,
