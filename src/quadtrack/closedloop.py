@@ -19,13 +19,13 @@ import numpy as np
 from numba import njit
 
 from .controllers.dispatch import controller_output, controller_state_derivative
-from .layout import IPHI, ITHETA, IXC, NVEH, NX, STATUS_NONFINITE, STATUS_OK, STATUS_TILT
+from .layout import IPHI, ITHETA, IXC, NX, STATUS_NONFINITE, STATUS_OK, STATUS_TILT
 from .references import reference_eval
 from .rotors import actuate
 from .vehicle import plant_derivative
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act,
                      dx) -> None:
     """ẋ of the full closed loop at (t, x); also fills ref, u_cmd, omega and u_act."""
@@ -33,11 +33,11 @@ def closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega
     for i in range(IXC, NX):
         dx[i] = 0.0
     controller_output(x, x[IXC:], ref, C, O, u_cmd, dx[IXC:])
-    actuate(u_cmd, C[:NVEH], P, omega, u_act)
+    actuate(u_cmd, C, P, omega, u_act)  # C starts with the belief vehicle block
     plant_derivative(plant_model, x, u_act, P, dx)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def held_loop_eval(x, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, dx) -> None:
     """ẋ under zero-order hold: plant driven by the held u_act, controller states by the
     measurement x_tick and command u_cmd held at the tick."""

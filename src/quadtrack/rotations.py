@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     """R(ε) of eq (3): earth → body, R = R_x(φ) R_y(θ) R_z(ψ) (ZYX sequence)."""
     sf, cf = math.sin(phi), math.cos(phi)
@@ -33,7 +33,7 @@ def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     return R
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     """W(φ, θ) of eq (4): Ω = W ε̇."""
     sf, cf = math.sin(phi), math.cos(phi)
@@ -48,7 +48,7 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     return W
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def euler_rate_matrix_inv(phi: float, theta: float) -> np.ndarray:
     """W⁻¹(φ, θ): ε̇ = W⁻¹ Ω; singular at θ = ±90° (the controller's domain edge)."""
     sf, cf = math.sin(phi), math.cos(phi)
@@ -65,23 +65,41 @@ def euler_rate_matrix_inv(phi: float, theta: float) -> np.ndarray:
     return Wi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def attitude_trig(phi: float, theta: float, psi: float):
+    """(sφ, cφ, sθ, cθ, sψ, cψ): computed once per evaluation and passed to the ``*_t``
+    functions, so the hot path takes each sine and cosine once."""
+    return (math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), math.sin(psi),
+            math.cos(psi))
+
+
+@njit(cache=True, inline="always")
+def euler_rates_t(tr, p: float, q: float, r: float):
+    """ε̇ = W⁻¹ Ω as a tuple (φ̇, θ̇, ψ̇) from the attitude trig tuple ``tr``."""
+    sf, cf, st, ct = tr[0], tr[1], tr[2], tr[3]
+    a = (sf * q + cf * r) / ct
+    return (p + a * st, cf * q - sf * r, a)
+
+
+@njit(cache=True, inline="always")
 def euler_rates(phi: float, theta: float, p: float, q: float, r: float):
-    """ε̇ = W⁻¹ Ω as a tuple (φ̇, θ̇, ψ̇), allocation-free for the hot path."""
-    sf, cf = math.sin(phi), math.cos(phi)
-    ct = math.cos(theta)
-    tt = math.tan(theta)
-    return (p + (sf * q + cf * r) * tt, cf * q - sf * r, (sf * q + cf * r) / ct)
+    """ε̇ = W⁻¹ Ω as a tuple (φ̇, θ̇, ψ̇), allocation-free."""
+    return euler_rates_t(attitude_trig(phi, theta, 0.0), p, q, r)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def euler_rates_dot_drift(phi: float, theta: float, p: float, q: float, r: float):
     """(d/dt W⁻¹) Ω: the part of ε̈ = (d/dt W⁻¹)Ω + W⁻¹Ω̇ that does not depend on Ω̇.
 
     Returned as a tuple of three components; d/dt is taken along ε̇ = W⁻¹Ω.
     """
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
+    return euler_rates_dot_drift_t(attitude_trig(phi, theta, 0.0), p, q, r)
+
+
+@njit(cache=True, inline="always")
+def euler_rates_dot_drift_t(tr, p: float, q: float, r: float):
+    """:func:`euler_rates_dot_drift` from the attitude trig tuple ``tr``."""
+    sf, cf, st, ct = tr[0], tr[1], tr[2], tr[3]
     tt = st / ct
     sec2 = 1.0 / (ct * ct)
     a = sf * q + cf * r  # appears in every row
@@ -95,7 +113,7 @@ def euler_rates_dot_drift(phi: float, theta: float, p: float, q: float, r: float
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wrap_angle(a: float) -> float:
     """Wrap an angle to (-π, π]."""
     return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))

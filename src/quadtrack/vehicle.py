@@ -43,7 +43,7 @@ from .layout import (
     V_WMAX,
     V_WMIN,
 )
-from .rotations import euler_rates
+from .rotations import attitude_trig, euler_rates_t
 from .validation import ConfigError, require_choice, require_nonnegative, require_positive
 
 
@@ -134,23 +134,27 @@ def plant_model_code(name: str) -> int:
     return PLANT_MODELS[require_choice("plant.model", name, PLANT_MODELS)]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def thrust_acceleration(model: int, phi: float, theta: float, psi: float, thrust: float,
                         mass: float):
     """Earth-frame acceleration of the total thrust T_T, (ax, ay, az) [m/s²].
 
     ``model`` 0: eq (9), R·[0,0,−T_T]/m; 1: rigid body, Rᵀ·[0,0,−T_T]/m (eq 6-7).
     """
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
+    return thrust_acceleration_t(model, attitude_trig(phi, theta, psi), thrust, mass)
+
+
+@njit(cache=True, inline="always")
+def thrust_acceleration_t(model: int, tr, thrust: float, mass: float):
+    """:func:`thrust_acceleration` from the attitude trig tuple (sφ, cφ, sθ, cθ, sψ, cψ)."""
+    sf, cf, st, ct, sp, cp = tr
     a = thrust / mass
     if model == PLANT_EQ9:
         return (a * st, -a * ct * sf, -a * ct * cf)
-    sp, cp = math.sin(psi), math.cos(psi)
     return (-a * (cp * st * cf + sp * sf), -a * (sp * st * cf - cp * sf), -a * ct * cf)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rigid_body_rotation(p: float, q: float, r: float, L: float, M: float, N: float, veh):
     """Ω̇ from J Ω̇ + Ω × JΩ = M_b (eq 2), J = diag(Jxx, Jyy, Jzz)."""
     jx, jy, jz = veh[V_JXX], veh[V_JYY], veh[V_JZZ]
@@ -161,7 +165,7 @@ def rigid_body_rotation(p: float, q: float, r: float, L: float, M: float, N: flo
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def plant_derivative(model: int, x, wrench, veh, dx) -> None:
     """ẋ of the 12 plant states (layout of :mod:`quadtrack.layout`) under wrench (T_T, L, M, N).
 
@@ -170,12 +174,13 @@ def plant_derivative(model: int, x, wrench, veh, dx) -> None:
     phi, theta, psi = x[IPHI], x[ITHETA], x[IPSI]
     p, q, r = x[IP], x[IQ], x[IR]
     m = veh[V_M]
-    ax, ay, az = thrust_acceleration(model, phi, theta, psi, wrench[0], m)
+    tr = attitude_trig(phi, theta, psi)
+    ax, ay, az = thrust_acceleration_t(model, tr, wrench[0], m)
     dx[0] = x[IVX]
     dx[1] = x[IVY]
     dx[2] = x[IVZ]
     dx[3] = ax + veh[V_FEXT] / m
     dx[4] = ay + veh[V_FEXT + 1] / m
     dx[5] = az + veh[V_G] + veh[V_FEXT + 2] / m
-    dx[6], dx[7], dx[8] = euler_rates(phi, theta, p, q, r)
+    dx[6], dx[7], dx[8] = euler_rates_t(tr, p, q, r)
     dx[9], dx[10], dx[11] = rigid_body_rotation(p, q, r, wrench[1], wrench[2], wrench[3], veh)

@@ -16,13 +16,13 @@ from .pid import CTRL_PID, pid_output, pid_state_derivative
 CTRL_PAPER = 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def paper_measurement(x):
     """The paper's measurement from the full state: every entry but ż = x[5]."""
     return (x[0], x[1], x[2], x[3], x[4], x[6], x[7], x[8], x[9], x[10], x[11])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def controller_output(x, xc, ref, C, O, u, dxc) -> None:
     """Wrench command u (T_T, L, M, N) and controller-state derivative dxc at state x."""
     kind = O[0]
@@ -36,7 +36,7 @@ def controller_output(x, xc, ref, C, O, u, dxc) -> None:
         fullstate_output(paper_measurement(x), x[5], xc, ref, C, O, u, dxc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def controller_state_derivative(x, xc, ref, u, C, O, dxc) -> None:
     """dxc for a held command u, with x and ref sampled at the last control tick (ZOH)."""
     kind = O[0]

@@ -177,7 +177,7 @@ class PaperOptions:
         return asdict(self)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def attitude_cancellation(p, q, r, tp, tq, tr, veh, printed: bool):
     """M_b = Ω × JΩ + Jτ (corrected eq 14, gives Ω̇ = τ); ``printed`` uses −Ω × JΩ."""
     jx, jy, jz = veh[V_JXX], veh[V_JYY], veh[V_JZZ]
@@ -189,7 +189,7 @@ def attitude_cancellation(p, q, r, tp, tq, tr, veh, printed: bool):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _altitude(y, xc, ref, C, O):
     z1 = y[2] - ref[2, 0]
     s = altitude_s(z1, xc[0], xc[1], C[G_KP], C[G_KD], C[G_G11], C[G_G12])
@@ -197,7 +197,7 @@ def _altitude(y, xc, ref, C, O):
     return z1, gam, dgam, ddgam
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def paper_output(y, xc, ref, C, O, u, dxc) -> None:
     """Wrench command u = (T_T, L, M, N) and estimator derivative dxc of the paper's law.
 
@@ -218,7 +218,7 @@ def paper_output(y, xc, ref, C, O, u, dxc) -> None:
     u[1], u[2], u[3] = attitude_cancellation(y[8], y[9], y[10], tp, tq, tr, C, O[O_CANCEL] == 1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def paper_state_derivative(y, xc, ref, u, C, O, dxc) -> None:
     """Estimator derivative (12) for a given applied thrust command u[0] (zero-order hold)."""
     z1 = y[2] - ref[2, 0]

@@ -13,11 +13,9 @@ each model's N, J_N and Hessian form, so no formula is written per frame.
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
-from ..rotations import euler_rates, euler_rates_dot_drift, wrap_angle
+from ..rotations import attitude_trig, euler_rates_dot_drift_t, euler_rates_t, wrap_angle
 
 DESIGN_EQ9 = 0
 DESIGN_RIGID = 1
@@ -29,15 +27,15 @@ YAW_EXACT = 2  # ψ̈ = ψ̈_d − k_dψ(ψ̇ − ψ̇_d) − k_pψ(ψ − ψ_d)
 YAW_MODES = {"regulation": YAW_REGULATION, "error": YAW_ERROR, "exact": YAW_EXACT}
 
 
-@njit(cache=True)
-def design_N_jacobian(design: int, phi: float, theta: float, psi: float, fd: float, td: float,
-                      pd: float):
+@njit(cache=True, inline="always")
+def design_N_jacobian(design: int, tr, fd: float, td: float, pd: float):
     """N(ε), J_N = ∂N/∂ε (row major, 2×3) and q = ε̇ᵀ(∂²N/∂ε²)ε̇ for ε̇ = (fd, td, pd).
 
-    Returns a flat tuple (N1, N2, J00, J01, J02, J10, J11, J12, q1, q2).
+    ``tr`` is the attitude trig tuple (sφ, cφ, sθ, cθ, sψ, cψ) of
+    :func:`quadtrack.rotations.attitude_trig`. Returns a flat tuple
+    (N1, N2, J00, J01, J02, J10, J11, J12, q1, q2).
     """
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
+    sf, cf, st, ct, sp, cp = tr
     tf, tt = sf / cf, st / ct
     secf2, sect2 = 1.0 / (cf * cf), 1.0 / (ct * ct)
     if design == DESIGN_EQ9:
@@ -52,7 +50,6 @@ def design_N_jacobian(design: int, phi: float, theta: float, psi: float, fd: flo
         q2 = -2.0 * tf * secf2 * fd * fd
         return n1, n2, j00, j01, j02, j10, j11, j12, q1, q2
     # rigid body: N = −R_z(ψ) v, v = [tθ, −tφ secθ]
-    sp, cp = math.sin(psi), math.cos(psi)
     sect = 1.0 / ct
     v1, v2 = tt, -tf * sect
     v1_t, v1_tt = sect2, 2.0 * sect2 * tt
@@ -75,17 +72,22 @@ def design_N_jacobian(design: int, phi: float, theta: float, psi: float, fd: flo
     return n1, n2, j00, j01, j02, j10, j11, j12, q1, q2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def design_terms(design: int, phi: float, theta: float, psi: float, p: float, q: float, r: float):
     """N, M = (∂N/∂ε)W⁻¹ (2×3, row major) and ṀΩ for the design model.
 
     Returns (N1, N2, M00, M01, M02, M10, M11, M12, Md1, Md2).
     """
-    fd, td, pd = euler_rates(phi, theta, p, q, r)
-    n1, n2, j00, j01, j02, j10, j11, j12, q1, q2 = design_N_jacobian(design, phi, theta, psi,
-                                                                     fd, td, pd)
-    sf, cf = math.sin(phi), math.cos(phi)
-    ct, tt = math.cos(theta), math.tan(theta)
+    return design_terms_t(design, attitude_trig(phi, theta, psi), p, q, r)
+
+
+@njit(cache=True, inline="always")
+def design_terms_t(design: int, tr, p: float, q: float, r: float):
+    """:func:`design_terms` from the attitude trig tuple ``tr``."""
+    fd, td, pd = euler_rates_t(tr, p, q, r)
+    n1, n2, j00, j01, j02, j10, j11, j12, q1, q2 = design_N_jacobian(design, tr, fd, td, pd)
+    sf, cf, st, ct = tr[0], tr[1], tr[2], tr[3]
+    tt = st / ct
     # M = J W⁻¹, W⁻¹ = [[1, sφtθ, cφtθ], [0, cφ, −sφ], [0, sφ/cθ, cφ/cθ]]
     m00 = j00
     m01 = j00 * sf * tt + j01 * cf + j02 * sf / ct
@@ -93,13 +95,13 @@ def design_terms(design: int, phi: float, theta: float, psi: float, p: float, q:
     m10 = j10
     m11 = j10 * sf * tt + j11 * cf + j12 * sf / ct
     m12 = j10 * cf * tt - j11 * sf + j12 * cf / ct
-    w1, w2, w3 = euler_rates_dot_drift(phi, theta, p, q, r)
+    w1, w2, w3 = euler_rates_dot_drift_t(tr, p, q, r)
     md1 = q1 + j00 * w1 + j01 * w2 + j02 * w3
     md2 = q2 + j10 * w1 + j11 * w2 + j12 * w3
     return n1, n2, m00, m01, m02, m10, m11, m12, md1, md2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def yaw_torque(mode: int, psi: float, r: float, psi_d: float, kp: float, kd: float) -> float:
     """τr of Remark 2: regulation as printed (mode 0) or on the tracking error (mode 1)."""
     if mode == YAW_REGULATION:
@@ -107,7 +109,7 @@ def yaw_torque(mode: int, psi: float, r: float, psi_d: float, kp: float, kd: flo
     return -kp * wrap_angle(psi - psi_d) - kd * r
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def planar_torques(design: int, yaw_mode: int, y, ref, gam: float, gdot: float, gddot: float,
                    ff4: float, Kp: float, Kd: float, Ka: float, Kj: float, kpp: float,
                    kdp: float):
@@ -120,8 +122,8 @@ def planar_torques(design: int, yaw_mode: int, y, ref, gam: float, gdot: float, 
     """
     phi, theta, psi = y[5], y[6], y[7]
     p, q, r = y[8], y[9], y[10]
-    n1, n2, m00, m01, m02, m10, m11, m12, md1, md2 = design_terms(design, phi, theta, psi,
-                                                                  p, q, r)
+    tr = attitude_trig(phi, theta, psi)
+    n1, n2, m00, m01, m02, m10, m11, m12, md1, md2 = design_terms_t(design, tr, p, q, r)
     mo1 = m00 * p + m01 * q + m02 * r
     mo2 = m10 * p + m11 * q + m12 * r
     x1 = (y[0] - ref[0, 0], y[1] - ref[1, 0])
@@ -136,9 +138,9 @@ def planar_torques(design: int, yaw_mode: int, y, ref, gam: float, gdot: float, 
     b2 = v2 / gam - md2
     if yaw_mode == YAW_EXACT:
         # ψ̈ = w3 + (sφ τq + cφ τr)/cθ; solve [[M̄, m̄], [0, sφ/cθ, cφ/cθ]] τ = [b; vψ − w3]
-        sf, cf, ct = math.sin(phi), math.cos(phi), math.cos(theta)
-        _, _, pd = euler_rates(phi, theta, p, q, r)
-        _, _, w3 = euler_rates_dot_drift(phi, theta, p, q, r)
+        sf, cf, ct = tr[0], tr[1], tr[3]
+        _, _, pd = euler_rates_t(tr, p, q, r)
+        _, _, w3 = euler_rates_dot_drift_t(tr, p, q, r)
         vpsi = ref[3, 2] - kdp * (pd - ref[3, 1]) - kpp * wrap_angle(psi - ref[3, 0])
         return solve3(m00, m01, m02, m10, m11, m12, 0.0, sf / ct, cf / ct, b1, b2, vpsi - w3)
     tr = yaw_torque(yaw_mode, psi, r, ref[3, 0], kpp, kdp)
@@ -148,7 +150,7 @@ def planar_torques(design: int, yaw_mode: int, y, ref, gam: float, gdot: float, 
     return (m11 * c1 - m01 * c2) / det, (m00 * c2 - m10 * c1) / det, tr
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, b0, b1, b2):
     """Solve a 3×3 linear system by Cramer's rule (allocation-free)."""
     c00 = a11 * a22 - a12 * a21

@@ -7,11 +7,10 @@ functions the adaptive engine uses.
 
 Structure (one copy of each piece, shared by the single-run and the batch engine):
 
-* :func:`rk4_sample` — the first RK4 stage k1 = ẋ(t, x), which is also the logged
-  sample (reference, command, rotor speeds, wrench) at (t, x); in ZOH mode it takes
-  the control tick.
-* :func:`rk4_step` — one complete RK4 step (continuous or ZOH): k1 via
-  :func:`rk4_sample`, then stages 2-4 and the update.
+* :func:`rk4_step` — one complete RK4 step (continuous or ZOH). Its first stage
+  k1 = ẋ(t, x) is also the logged sample (reference, command, rotor speeds, wrench) at
+  (t, x); in ZOH mode it takes the control tick. The four stages run in one loop, so
+  the closed-loop functions have one call site each and are inlined once.
 * :func:`rk4_loop` — the time loop with the domain check, early stop and logging
   policy; it either stores the logged samples (``store``) or streams them into the
   metrics accumulator of :mod:`quadtrack.analysis` (``stats``), or both.
@@ -50,60 +49,42 @@ PEAK_NAMES = ("thrust_max", "thrust_min", "L_abs_max", "M_abs_max", "N_abs_max",
               "tilt_abs_max_deg")
 
 
-@njit(cache=True, inline="always")
-def rk4_sample(t, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act,
-               k1, x_tick, ref_tick) -> None:
-    """Stage 1 of RK4: k1 = ẋ(t, x); fills the sample buffers at (t, x).
-
-    Continuous control (``hold`` False): the controller runs at (t, x). ZOH: on a
-    control tick (``tick``) the controller runs at (t, x) and its measurement and
-    reference are held (x_tick, ref_tick); the derivative is the held loop's.
-    """
-    if hold:
-        if tick:
-            closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act,
-                             k1)
-            x_tick[:] = x
-            ref_tick[:, :] = ref
-        held_loop_eval(x, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, k1)
-    else:
-        closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act, k1)
+#: Classical RK4 tableau: stage times c and the stage weights of the final sum.
+_RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act,
-             k1, k2, k3, k4, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn) -> None:
+             K, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn) -> None:
     """One classical RK4 step of ``h`` from (t, x) into ``xn`` (continuous or ZOH).
 
     The sample buffers (ref, u_cmd, omega, u_act) hold the controller's values at
-    (t, x) afterwards (the logged sample); k1..k4, xs and s_* are scratch buffers;
-    x_tick, ref_tick the held measurement and reference (ZOH).
+    (t, x) afterwards (the logged sample); K (4, n) holds the stage derivatives k1..k4,
+    xs and s_* are scratch; x_tick, ref_tick the held measurement and reference (ZOH).
+    The stages run in one loop so each closed-loop function has a single call site
+    (it is inlined once: compile time stays small and no array views leave the step).
     """
     n = x.shape[0]
-    rk4_sample(t, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act,
-               k1, x_tick, ref_tick)
+    for stage in range(4):
+        a = h * _RK4_C[stage]
+        for j in range(n):
+            xs[j] = x[j] + (a * K[stage - 1, j] if stage > 0 else 0.0)
+        if not hold or (stage == 0 and tick):
+            # a controller evaluation: every stage (continuous) or the ZOH tick; stage 0
+            # fills the sample buffers, the other stages scratch
+            if stage == 0:
+                rb, ub, wb, ab = ref, u_cmd, omega, u_act
+            else:
+                rb, ub, wb, ab = s_ref, s_u, s_w, s_a
+            closed_loop_eval(t + a, xs, plant_model, P, C, O, ref_kind, RP, rb, ub, wb, ab,
+                             K[stage])
+            if hold:
+                x_tick[:] = x
+                ref_tick[:, :] = ref
+        if hold:
+            held_loop_eval(xs, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, K[stage])
     for j in range(n):
-        xs[j] = x[j] + 0.5 * h * k1[j]
-    if hold:
-        held_loop_eval(xs, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, k2)
-    else:
-        closed_loop_eval(t + 0.5 * h, xs, plant_model, P, C, O, ref_kind, RP, s_ref, s_u, s_w,
-                         s_a, k2)
-    for j in range(n):
-        xs[j] = x[j] + 0.5 * h * k2[j]
-    if hold:
-        held_loop_eval(xs, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, k3)
-    else:
-        closed_loop_eval(t + 0.5 * h, xs, plant_model, P, C, O, ref_kind, RP, s_ref, s_u, s_w,
-                         s_a, k3)
-    for j in range(n):
-        xs[j] = x[j] + h * k3[j]
-    if hold:
-        held_loop_eval(xs, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, k4)
-    else:
-        closed_loop_eval(t + h, xs, plant_model, P, C, O, ref_kind, RP, s_ref, s_u, s_w, s_a, k4)
-    for j in range(n):
-        xn[j] = x[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        xn[j] = x[j] + h / 6.0 * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])
 
 
 @njit(cache=True, inline="always")
@@ -143,7 +124,7 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     n = x0.shape[0]
     x = x0.copy()
     xn = np.empty(n)
-    k1, k2, k3, k4 = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    K = np.zeros((4, n))
     xs, x_tick = np.zeros(n), np.zeros(n)
     ref = np.empty((4, 5))
     u_cmd, omega, u_act = np.zeros(4), np.zeros(4), np.zeros(4)
@@ -161,14 +142,15 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
         tick = hold and i % hold_steps == 0
         final = status != STATUS_OK or i == nsteps
         if final:
-            rk4_sample(t, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega,
-                       u_act, k1, x_tick, ref_tick)
+            # the last sample: one more step fills the buffers at (t, x); xn is discarded
+            rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega,
+                     u_act, K, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn)
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
                     ref_log, t_final, acc, peaks)
             ilog += 1
             break
         rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega,
-                 u_act, k1, k2, k3, k4, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn)
+                 u_act, K, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn)
         logged = i % log_every == 0
         if logged:
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
