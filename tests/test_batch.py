@@ -227,3 +227,18 @@ def test_mixed_batch_ragged_parameters(monkeypatch):
     b = run_batch(runs, chunk=3)
     for i, s in enumerate(runs):
         _assert_metrics_equal(metrics(run_rk4(s)), b.metrics(i))
+
+
+def test_varying_the_plant_keeps_the_controllers_belief():
+    """--vary vehicle.mass perturbs the true plant; the controller still believes 0.74 kg."""
+    from quadtrack.batch_cli import VariedScenarios
+    from quadtrack.config import packaged_scenario, read_scenario_dict
+
+    base = read_scenario_dict(packaged_scenario("paper"))
+    vs = VariedScenarios(base, {"vehicle.mass": [0.70, 0.80]}, 2)
+    for i, m in enumerate((0.70, 0.80)):
+        sc = vs[i]
+        assert sc.vehicle.mass == m
+        assert sc.controller.belief.mass == 0.74
+    vb = VariedScenarios(base, {"belief.mass": [0.9, 0.6]}, 2)
+    assert vb[0].controller.belief.mass == 0.9 and vb[0].vehicle.mass == 0.74

@@ -142,12 +142,20 @@ def parse_vary(items: Sequence[str] | dict) -> dict[str, Dist]:
 class VariedScenarios(Sequence):
     """A lazy sequence of scenarios: the base scenario dict with sampled field values.
 
+    ``vehicle.*`` fields perturb the true plant only: the controller keeps the belief of
+    the base scenario (``[belief]``, or the base ``[vehicle]``); vary ``belief.*`` to
+    change what the controller believes.
+
     Scenario ``i`` is built (and validated) on access, so N can be large without
     holding N scenarios in memory.
     """
 
     def __init__(self, base: dict, values: dict[str, list], n: int, name: str = "batch") -> None:
         self.base = {k: v for k, v in base.items() if k != "batch"}
+        if any(f.startswith("vehicle.") for f in values):
+            # varying the true plant must not move the controller's belief with it: freeze
+            # the belief at the base scenario's vehicle (vary belief.* to change it)
+            self.base["belief"] = {**self.base.get("vehicle", {}), **self.base.get("belief", {})}
         self.values = values
         self.name = name
         if any(len(v) != n for v in values.values()):
