@@ -32,7 +32,7 @@ def closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega
     reference_eval(ref_kind, RP, t, ref)
     for i in range(IXC, NX):
         dx[i] = 0.0
-    controller_output(x, x[IXC:], ref, C, O, u_cmd, dx[IXC:])
+    controller_output(x, ref, C, O, u_cmd, dx)
     actuate(u_cmd, C, P, omega, u_act)  # C starts with the belief vehicle block
     plant_derivative(plant_model, x, u_act, P, dx)
 
@@ -43,7 +43,7 @@ def held_loop_eval(x, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, dx) 
     measurement x_tick and command u_cmd held at the tick."""
     for i in range(IXC, NX):
         dx[i] = 0.0
-    controller_state_derivative(x_tick, x[IXC:], ref_tick, u_cmd, C, O, dx[IXC:])
+    controller_state_derivative(x_tick, x, ref_tick, u_cmd, C, O, dx)
     plant_derivative(plant_model, x, u_act, P, dx)
 
 

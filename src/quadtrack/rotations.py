@@ -15,21 +15,24 @@ from numba import njit
 
 
 @njit(cache=True, inline="always")
-def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R(ε) of eq (3): earth → body, R = R_x(φ) R_y(θ) R_z(ψ) (ZYX sequence)."""
+def rotation_rows(phi: float, theta: float, psi: float):
+    """R(ε) of eq (3) as three row tuples (allocation-free): earth → body, R = R_x R_y R_z."""
     sf, cf = math.sin(phi), math.cos(phi)
     st, ct = math.sin(theta), math.cos(theta)
     sp, cp = math.sin(psi), math.cos(psi)
+    return ((ct * cp, ct * sp, -st),
+            (cp * st * sf - sp * cf, sp * st * sf + cp * cf, ct * sf),
+            (cp * st * cf + sp * sf, sp * st * cf - cp * sf, ct * cf))
+
+
+@njit(cache=True)
+def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R(ε) of eq (3) as a 3×3 array: earth → body (ZYX sequence)."""
+    rows = rotation_rows(phi, theta, psi)
     R = np.empty((3, 3))
-    R[0, 0] = ct * cp
-    R[0, 1] = ct * sp
-    R[0, 2] = -st
-    R[1, 0] = cp * st * sf - sp * cf
-    R[1, 1] = sp * st * sf + cp * cf
-    R[1, 2] = ct * sf
-    R[2, 0] = cp * st * cf + sp * sf
-    R[2, 1] = sp * st * cf - cp * sf
-    R[2, 2] = ct * cf
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = rows[i][j]
     return R
 
 

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from numba import njit
 
-from .fullstate import CTRL_FULLSTATE, fullstate_output, fullstate_state_derivative
-from .geometric import CTRL_GEOMETRIC, geometric_output, geometric_state_derivative
+from ..layout import IXC
+from .fullstate import CTRL_FULLSTATE, fullstate_output
+from .geometric import CTRL_GEOMETRIC, geometric_output
 from .paper import paper_output, paper_state_derivative
 from .pid import CTRL_PID, pid_output, pid_state_derivative
 
@@ -23,28 +24,45 @@ def paper_measurement(x):
 
 
 @njit(cache=True, inline="always")
-def controller_output(x, xc, ref, C, O, u, dxc) -> None:
-    """Wrench command u (T_T, L, M, N) and controller-state derivative dxc at state x."""
-    kind = O[0]
-    if kind == CTRL_PAPER:
-        paper_output(paper_measurement(x), xc, ref, C, O, u, dxc)
-    elif kind == CTRL_GEOMETRIC:
-        geometric_output(x, xc, ref, C, O, u, dxc)
-    elif kind == CTRL_PID:
-        pid_output(x, xc, ref, C, O, u, dxc)
-    elif kind == CTRL_FULLSTATE:
-        fullstate_output(paper_measurement(x), x[5], xc, ref, C, O, u, dxc)
+def controller_states(x):
+    """The controller-state slots x[IXC:IXC+8] as a tuple (values, not an array view)."""
+    return (x[IXC], x[IXC + 1], x[IXC + 2], x[IXC + 3], x[IXC + 4], x[IXC + 5], x[IXC + 6],
+            x[IXC + 7])
 
 
 @njit(cache=True, inline="always")
-def controller_state_derivative(x, xc, ref, u, C, O, dxc) -> None:
-    """dxc for a held command u, with x and ref sampled at the last control tick (ZOH)."""
+def _store3(dx, d) -> None:
+    dx[IXC], dx[IXC + 1], dx[IXC + 2] = d[0], d[1], d[2]
+
+
+@njit(cache=True, inline="always")
+def _store8(dx, d) -> None:
+    dx[IXC], dx[IXC + 1], dx[IXC + 2], dx[IXC + 3] = d[0], d[1], d[2], d[3]
+    dx[IXC + 4], dx[IXC + 5], dx[IXC + 6], dx[IXC + 7] = d[4], d[5], d[6], d[7]
+
+
+@njit(cache=True, inline="always")
+def controller_output(x, ref, C, O, u, dx) -> None:
+    """Wrench command u (T_T, L, M, N) at state x; writes the controller-state derivatives
+    into dx[IXC:] (the caller zeroes the slots a law does not use)."""
     kind = O[0]
     if kind == CTRL_PAPER:
-        paper_state_derivative(paper_measurement(x), xc, ref, u, C, O, dxc)
+        _store3(dx, paper_output(paper_measurement(x), controller_states(x), ref, C, O, u))
     elif kind == CTRL_GEOMETRIC:
-        geometric_state_derivative(x, xc, ref, u, C, O, dxc)
+        geometric_output(x, ref, C, O, u)
     elif kind == CTRL_PID:
-        pid_state_derivative(x, xc, ref, u, C, O, dxc)
+        _store8(dx, pid_output(x, controller_states(x), ref, C, O, u))
     elif kind == CTRL_FULLSTATE:
-        fullstate_state_derivative(paper_measurement(x), x[5], xc, ref, u, C, O, dxc)
+        fullstate_output(paper_measurement(x), x[5], ref, C, O, u)
+
+
+@njit(cache=True, inline="always")
+def controller_state_derivative(x_tick, x, ref, u, C, O, dx) -> None:
+    """Controller-state derivatives into dx[IXC:] for a held command u: measurement x_tick
+    and ref sampled at the last control tick, the controller's own states from x (ZOH)."""
+    kind = O[0]
+    if kind == CTRL_PAPER:
+        _store3(dx, paper_state_derivative(paper_measurement(x_tick), controller_states(x), ref,
+                                           u, C, O))
+    elif kind == CTRL_PID:
+        _store8(dx, pid_state_derivative(x_tick, controller_states(x), ref, u, C, O))

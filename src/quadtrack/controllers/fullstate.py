@@ -79,7 +79,7 @@ def fullstate_altitude(z1: float, z2: float, ref, C, O):
 
 
 @njit(cache=True)
-def fullstate_output(y, vz, xc, ref, C, O, u, dxc) -> None:
+def fullstate_output(y, vz, ref, C, O, u) -> None:
     """Wrench u = (T_T, L, M, N) from the paper's measurement y (no ż) plus the measured ż.
 
     C: belief vehicle block + :class:`PaperGains` (Γ unused); O: PaperOptions array (kind 3).
@@ -92,15 +92,6 @@ def fullstate_output(y, vz, xc, ref, C, O, u, dxc) -> None:
     tp, tq, tr = planar_torques(O[O_DESIGN], O[O_YAW], y, ref, gam, gdot, gddot, ff4,
                                 C[G_KPX], C[G_KDX], C[G_KAX], C[G_KJX], C[G_KPPSI], C[G_KDPSI])
     u[1], u[2], u[3] = attitude_cancellation(y[8], y[9], y[10], tp, tq, tr, C, O[O_CANCEL] == 1)
-    for i in range(dxc.shape[0]):
-        dxc[i] = 0.0
-
-
-@njit(cache=True)
-def fullstate_state_derivative(y, vz, xc, ref, u, C, O, dxc) -> None:
-    """No controller states."""
-    for i in range(dxc.shape[0]):
-        dxc[i] = 0.0
 
 
 @dataclass(frozen=True)

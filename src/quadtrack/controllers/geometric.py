@@ -53,7 +53,7 @@ from ..layout import (
     V_JZZ,
     V_M,
 )
-from ..rotations import rotation_matrix
+from ..rotations import rotation_rows
 from ..validation import ConfigError, reject_unknown, require_choice, require_positive
 from ..vehicle import VehicleParams
 from .base import Controller
@@ -138,9 +138,7 @@ def desired_frame(b3, db3, ddb3, psi, dpsi, ddpsi):
 @njit(cache=True)
 def body_axes(phi: float, theta: float, psi: float):
     """Columns (r1, r2, r3) of R_L = Rᵀ (body → earth): the body axes in the earth frame."""
-    R = rotation_matrix(phi, theta, psi)
-    return ((R[0, 0], R[0, 1], R[0, 2]), (R[1, 0], R[1, 1], R[1, 2]),
-            (R[2, 0], R[2, 1], R[2, 2]))
+    return rotation_rows(phi, theta, psi)
 
 
 @njit(cache=True)
@@ -208,7 +206,7 @@ def geometric_terms(x, ref, C, O):
 
 
 @njit(cache=True)
-def geometric_output(x, xc, ref, C, O, u, dxc) -> None:
+def geometric_output(x, ref, C, O, u) -> None:
     """Wrench u = (f, M) of Lee et al. (2010) eqs (15)-(16); the law has no states."""
     f, _, eR, _, od, dod = geometric_terms(x, ref, C, O)
     kR, kO = C[G_KR], C[G_KOM]
@@ -222,15 +220,6 @@ def geometric_output(x, xc, ref, C, O, u, dxc) -> None:
     u[1] = -kR * eR[0] - kO * (p - od[0]) + gyro[0] - jx * (wod[0] - dod[0])
     u[2] = -kR * eR[1] - kO * (q - od[1]) + gyro[1] - jy * (wod[1] - dod[1])
     u[3] = -kR * eR[2] - kO * (r - od[2]) + gyro[2] - jz * (wod[2] - dod[2])
-    for i in range(dxc.shape[0]):
-        dxc[i] = 0.0
-
-
-@njit(cache=True)
-def geometric_state_derivative(x, xc, ref, u, C, O, dxc) -> None:
-    """The SE(3) law has no controller states."""
-    for i in range(dxc.shape[0]):
-        dxc[i] = 0.0
 
 
 @njit(cache=True)

@@ -198,34 +198,33 @@ def _altitude(y, xc, ref, C, O):
 
 
 @njit(cache=True, inline="always")
-def paper_output(y, xc, ref, C, O, u, dxc) -> None:
-    """Wrench command u = (T_T, L, M, N) and estimator derivative dxc of the paper's law.
+def paper_output(y, xc, ref, C, O, u):
+    """Wrench command u = (T_T, L, M, N); returns the estimator derivative (ẑ2', σ11', σ12').
 
-    y: measurement (see :data:`MEAS_FIELDS`, no ż); xc: (ẑ2, σ11, σ12); ref: (4, 5);
-    C: belief vehicle block + :class:`PaperGains`; O: options.
+    y: measurement (see :data:`MEAS_FIELDS`, no ż); xc: (ẑ2, σ11, σ12, …) (tuple or
+    array); ref: (4, 5); C: belief vehicle block + :class:`PaperGains`; O: options.
     """
     z1, gam, dgam, ddgam = _altitude(y, xc, ref, C, O)
     cc = np.cos(y[5]) * np.cos(y[6])
     u[0] = C[V_M] * gam / cc  # eq (11)
     ff4 = 1.0 if O[O_FF] else 0.0
     g11, g12, g13 = C[G_G11], C[G_G12], C[G_G13]
-    dxc[0], dxc[1], dxc[2] = estimator_derivative(z1, xc[0], xc[1], xc[2], gam,
-                                                  ff4 * ref[2, 4], g11, g12, g13)
+    dxc = estimator_derivative(z1, xc[0], xc[1], xc[2], gam, ff4 * ref[2, 4], g11, g12, g13)
     gdot, gddot = gamma_rates(z1, xc[0], xc[1], xc[2], gam, dgam, ddgam, C[V_G], ref[2, 2],
                               ff4 * ref[2, 4], C[G_KP], C[G_KD], g11, g12, g13, O[O_GDOT])
     tp, tq, tr = planar_torques(O[O_DESIGN], O[O_YAW], y, ref, gam, gdot, gddot, ff4,
                                 C[G_KPX], C[G_KDX], C[G_KAX], C[G_KJX], C[G_KPPSI], C[G_KDPSI])
     u[1], u[2], u[3] = attitude_cancellation(y[8], y[9], y[10], tp, tq, tr, C, O[O_CANCEL] == 1)
+    return dxc
 
 
 @njit(cache=True, inline="always")
-def paper_state_derivative(y, xc, ref, u, C, O, dxc) -> None:
-    """Estimator derivative (12) for a given applied thrust command u[0] (zero-order hold)."""
+def paper_state_derivative(y, xc, ref, u, C, O):
+    """Estimator derivative (12) for a given thrust command u[0] (zero-order hold)."""
     z1 = y[2] - ref[2, 0]
     a = np.cos(y[5]) * np.cos(y[6]) * u[0] / C[V_M]
     ff4 = ref[2, 4] if O[O_FF] else 0.0
-    dxc[0], dxc[1], dxc[2] = estimator_derivative(z1, xc[0], xc[1], xc[2], a, ff4,
-                                                  C[G_G11], C[G_G12], C[G_G13])
+    return estimator_derivative(z1, xc[0], xc[1], xc[2], a, ff4, C[G_G11], C[G_G12], C[G_G13])
 
 
 @dataclass(frozen=True)
@@ -287,8 +286,9 @@ class PaperController(Controller):
             raise TypeError("meas must be a quadtrack Measurement (it has no vertical velocity)")
         u = np.zeros(4)
         dxc = np.zeros(len(xc))
-        paper_output(meas.to_array(), np.asarray(xc, dtype=float), np.asarray(ref, dtype=float),
-                     self.param_array(), self.option_array(), u, dxc)
+        dxc[:NSTATE] = paper_output(meas.to_array(), np.asarray(xc, dtype=float),
+                                    np.asarray(ref, dtype=float), self.param_array(),
+                                    self.option_array(), u)
         return u, dxc
 
     def describe(self) -> dict:

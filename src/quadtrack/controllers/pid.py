@@ -131,19 +131,16 @@ def pid_terms(x, xc, ref, C):
 
 
 @njit(cache=True)
-def pid_output(x, xc, ref, C, O, u, dxc) -> None:
-    """Wrench u = (T_T, L, M, N) and the integrator/filter derivatives of the cascade."""
+def pid_output(x, xc, ref, C, O, u):
+    """Wrench u = (T_T, L, M, N); returns the integrator/filter derivatives (8-tuple)."""
     u[0], u[1], u[2], u[3], d, _ = pid_terms(x, xc, ref, C)
-    for i in range(NSTATE):
-        dxc[i] = d[i]
+    return d
 
 
 @njit(cache=True)
-def pid_state_derivative(x, xc, ref, u, C, O, dxc) -> None:
+def pid_state_derivative(x, xc, ref, u, C, O):
     """Integrator/filter derivatives with x and ref held at the last control tick (ZOH)."""
-    d = pid_terms(x, xc, ref, C)[4]
-    for i in range(NSTATE):
-        dxc[i] = d[i]
+    return pid_terms(x, xc, ref, C)[4]
 
 
 @njit(cache=True)

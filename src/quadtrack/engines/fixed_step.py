@@ -53,14 +53,14 @@ PEAK_NAMES = ("thrust_max", "thrust_min", "L_abs_max", "M_abs_max", "N_abs_max",
 _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act,
-             K, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn) -> None:
+             K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn) -> None:
     """One classical RK4 step of ``h`` from (t, x) into ``xn`` (continuous or ZOH).
 
     The sample buffers (ref, u_cmd, omega, u_act) hold the controller's values at
     (t, x) afterwards (the logged sample); K (4, n) holds the stage derivatives k1..k4,
-    xs and s_* are scratch; x_tick, ref_tick the held measurement and reference (ZOH).
+    kd, xs and s_* are scratch; x_tick, ref_tick the held measurement and reference (ZOH).
     The stages run in one loop so each closed-loop function has a single call site
     (it is inlined once: compile time stays small and no array views leave the step).
     """
@@ -76,13 +76,17 @@ def rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd
                 rb, ub, wb, ab = ref, u_cmd, omega, u_act
             else:
                 rb, ub, wb, ab = s_ref, s_u, s_w, s_a
-            closed_loop_eval(t + a, xs, plant_model, P, C, O, ref_kind, RP, rb, ub, wb, ab,
-                             K[stage])
-            if hold:
-                x_tick[:] = x
-                ref_tick[:, :] = ref
+            closed_loop_eval(t + a, xs, plant_model, P, C, O, ref_kind, RP, rb, ub, wb, ab, kd)
+            if hold:  # element-wise copies: slice assignment would need the allocator
+                for j in range(n):
+                    x_tick[j] = x[j]
+                for a_ in range(ref.shape[0]):
+                    for k in range(ref.shape[1]):
+                        ref_tick[a_, k] = ref[a_, k]
         if hold:
-            held_loop_eval(xs, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, K[stage])
+            held_loop_eval(xs, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, kd)
+        for j in range(n):  # kd, not a view K[stage]: no reference counting in the loop
+            K[stage, j] = kd[j]
     for j in range(n):
         xn[j] = x[j] + h / 6.0 * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])
 
@@ -125,6 +129,7 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     x = x0.copy()
     xn = np.empty(n)
     K = np.zeros((4, n))
+    kd = np.zeros(n)
     xs, x_tick = np.zeros(n), np.zeros(n)
     ref = np.empty((4, 5))
     u_cmd, omega, u_act = np.zeros(4), np.zeros(4), np.zeros(4)
@@ -144,13 +149,13 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
         if final:
             # the last sample: one more step fills the buffers at (t, x); xn is discarded
             rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega,
-                     u_act, K, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn)
+                     u_act, K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn)
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
                     ref_log, t_final, acc, peaks)
             ilog += 1
             break
         rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega,
-                 u_act, K, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn)
+                 u_act, K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn)
         logged = i % log_every == 0
         if logged:
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
