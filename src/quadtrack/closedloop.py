@@ -30,6 +30,12 @@ def closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega
                      dx) -> None:
     """ẋ of the full closed loop at (t, x); also fills ref, u_cmd, omega and u_act."""
     reference_eval(ref_kind, RP, t, ref)
+    loop_eval_at_reference(x, ref, plant_model, P, C, O, u_cmd, omega, u_act, dx)
+
+
+@njit(cache=True, inline="always")
+def loop_eval_at_reference(x, ref, plant_model, P, C, O, u_cmd, omega, u_act, dx) -> None:
+    """ẋ of the closed loop at x for a reference ``ref`` already evaluated at that time."""
     for i in range(IXC, NX):
         dx[i] = 0.0
     controller_output(x, ref, C, O, u_cmd, dx)

@@ -38,7 +38,7 @@ import numpy as np
 from numba import njit
 
 from ..analysis import NACC, accumulate, error_sample
-from ..closedloop import closed_loop_eval, domain_status, held_loop_eval
+from ..closedloop import domain_status, held_loop_eval, loop_eval_at_reference
 from ..layout import IPHI, ITHETA, NX, STATUS_NONFINITE, STATUS_OK
 from ..references import reference_eval
 
@@ -76,7 +76,9 @@ def rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd
                 rb, ub, wb, ab = ref, u_cmd, omega, u_act
             else:
                 rb, ub, wb, ab = s_ref, s_u, s_w, s_a
-            closed_loop_eval(t + a, xs, plant_model, P, C, O, ref_kind, RP, rb, ub, wb, ab, kd)
+            if stage != 2:  # stages 2 and 3 share the time t + h/2: one reference evaluation
+                reference_eval(ref_kind, RP, t + a, rb)
+            loop_eval_at_reference(xs, rb, plant_model, P, C, O, ub, wb, ab, kd)
             if hold:  # element-wise copies: slice assignment would need the allocator
                 for j in range(n):
                     x_tick[j] = x[j]
