@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .jit import kernel
 from .layout import IPSI, IX, IY, IZ, STATUS_NAMES
 from .rotations import wrap_angle
 
@@ -25,14 +25,14 @@ A_SUMSQ, A_PEAK, A_LASTQ, A_LAST10, A_COUNT = 0, 1, 2, 3, 4
 NACC = 5
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def error_sample(x, ref):
     """(e_x, e_y, e_z, e_ψ) at one sample: position error [m], wrapped yaw error [rad]."""
     return (x[IX] - ref[0, 0], x[IY] - ref[1, 0], x[IZ] - ref[2, 0],
             wrap_angle(x[IPSI] - ref[3, 0]))
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def accumulate(acc, t, e0, e1, e2, e3, t_final) -> None:
     """Add one error sample to acc (4, NACC): Σe², peak, last-quarter peak, last-10-s peak."""
     e = (e0, e1, e2, e3)
@@ -48,7 +48,7 @@ def accumulate(acc, t, e0, e1, e2, e3, t_final) -> None:
             acc[a, A_LAST10] = v
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def accumulate_series(t, X, R, t_final):
     """Accumulator over a logged series (t (n,), X (n, NX), R (n, 4, 5))."""
     acc = np.zeros((4, NACC))

@@ -16,16 +16,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .controllers.dispatch import controller_output, controller_state_derivative
+from .jit import kernel
 from .layout import IPHI, ITHETA, IXC, NX, STATUS_NONFINITE, STATUS_OK, STATUS_TILT
 from .references import reference_eval
 from .rotors import actuate
 from .vehicle import plant_derivative
 
 
-@njit(cache=True, inline="always")
+@kernel
 def closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act,
                      dx) -> None:
     """ẋ of the full closed loop at (t, x); also fills ref, u_cmd, omega and u_act."""
@@ -33,7 +33,7 @@ def closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega
     loop_eval_at_reference(x, ref, plant_model, P, C, O, u_cmd, omega, u_act, dx)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def loop_eval_at_reference(x, ref, plant_model, P, C, O, u_cmd, omega, u_act, dx) -> None:
     """ẋ of the closed loop at x for a reference ``ref`` already evaluated at that time."""
     for i in range(IXC, NX):
@@ -43,7 +43,7 @@ def loop_eval_at_reference(x, ref, plant_model, P, C, O, u_cmd, omega, u_act, dx
     plant_derivative(plant_model, x, u_act, P, dx)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def held_loop_eval(x, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, dx) -> None:
     """ẋ under zero-order hold: plant driven by the held u_act, controller states by the
     measurement x_tick and command u_cmd held at the tick."""
@@ -53,7 +53,7 @@ def held_loop_eval(x, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, dx) 
     plant_derivative(plant_model, x, u_act, P, dx)
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def domain_status(x, tilt_limit) -> int:
     """STATUS_OK inside the domain, else why not (non-finite or tilt).
 

@@ -20,8 +20,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
+from .jit import kernel
 from .layout import NREF_ORDER, NREF_OUT
 from .validation import ConfigError, require_finite, require_positive, require_vector
 
@@ -30,7 +30,7 @@ REF_PPOLY = 1
 REF_TABLE = 2
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _harmonic_eval(rp, t, out) -> None:
     nterm = int(rp[0])
     stride = 2 + 3 * nterm
@@ -54,7 +54,7 @@ def _harmonic_eval(rp, t, out) -> None:
             out[a, 4] += amp * w * w * w * w * s
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _ppoly_eval(rp, t, out) -> None:
     nseg = int(rp[0])
     ncoef = int(rp[1])
@@ -82,7 +82,7 @@ def _ppoly_eval(rp, t, out) -> None:
             out[a, k] = acc
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _table_eval(rp, t, out) -> None:
     t0, dt, n = rp[0], rp[1], int(rp[2])
     u = (t - t0) / dt
@@ -98,7 +98,7 @@ def _table_eval(rp, t, out) -> None:
             out[a, k] = lo + w * (hi - lo)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def reference_eval(kind: int, rp, t: float, out) -> None:
     """Fill out[4, 5] with the reference and its derivatives at time t [s]."""
     if kind == REF_HARMONIC:
@@ -109,7 +109,7 @@ def reference_eval(kind: int, rp, t: float, out) -> None:
         _table_eval(rp, t, out)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def reference_eval_many(kind: int, rp, t, out) -> None:
     """Vectorised :func:`reference_eval` over an array of times; out has shape (n, 4, 5)."""
     for i in range(t.shape[0]):

@@ -11,10 +11,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .jit import kernel
 
 
-@njit(cache=True, inline="always")
+@kernel
 def rotation_rows(phi: float, theta: float, psi: float):
     """R(ε) of eq (3) as three row tuples (allocation-free): earth → body, R = R_x R_y R_z."""
     sf, cf = math.sin(phi), math.cos(phi)
@@ -25,7 +26,7 @@ def rotation_rows(phi: float, theta: float, psi: float):
             (cp * st * cf + sp * sf, sp * st * cf - cp * sf, ct * cf))
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     """R(ε) of eq (3) as a 3×3 array: earth → body (ZYX sequence)."""
     rows = rotation_rows(phi, theta, psi)
@@ -36,7 +37,7 @@ def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     return R
 
 
-@njit(cache=True, inline="always")
+@kernel
 def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     """W(φ, θ) of eq (4): Ω = W ε̇."""
     sf, cf = math.sin(phi), math.cos(phi)
@@ -51,7 +52,7 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     return W
 
 
-@njit(cache=True, inline="always")
+@kernel
 def euler_rate_matrix_inv(phi: float, theta: float) -> np.ndarray:
     """W⁻¹(φ, θ): ε̇ = W⁻¹ Ω; singular at θ = ±90° (the controller's domain edge)."""
     sf, cf = math.sin(phi), math.cos(phi)
@@ -68,7 +69,7 @@ def euler_rate_matrix_inv(phi: float, theta: float) -> np.ndarray:
     return Wi
 
 
-@njit(cache=True, inline="always")
+@kernel
 def attitude_trig(phi: float, theta: float, psi: float):
     """(sφ, cφ, sθ, cθ, sψ, cψ): computed once per evaluation and passed to the ``*_t``
     functions, so the hot path takes each sine and cosine once."""
@@ -76,7 +77,7 @@ def attitude_trig(phi: float, theta: float, psi: float):
             math.cos(psi))
 
 
-@njit(cache=True, inline="always")
+@kernel
 def euler_rates_t(tr, p: float, q: float, r: float):
     """ε̇ = W⁻¹ Ω as a tuple (φ̇, θ̇, ψ̇) from the attitude trig tuple ``tr``."""
     sf, cf, st, ct = tr[0], tr[1], tr[2], tr[3]
@@ -84,13 +85,13 @@ def euler_rates_t(tr, p: float, q: float, r: float):
     return (p + a * st, cf * q - sf * r, a)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def euler_rates(phi: float, theta: float, p: float, q: float, r: float):
     """ε̇ = W⁻¹ Ω as a tuple (φ̇, θ̇, ψ̇), allocation-free."""
     return euler_rates_t(attitude_trig(phi, theta, 0.0), p, q, r)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def euler_rates_dot_drift(phi: float, theta: float, p: float, q: float, r: float):
     """(d/dt W⁻¹) Ω: the part of ε̈ = (d/dt W⁻¹)Ω + W⁻¹Ω̇ that does not depend on Ω̇.
 
@@ -99,7 +100,7 @@ def euler_rates_dot_drift(phi: float, theta: float, p: float, q: float, r: float
     return euler_rates_dot_drift_t(attitude_trig(phi, theta, 0.0), p, q, r)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def euler_rates_dot_drift_t(tr, p: float, q: float, r: float):
     """:func:`euler_rates_dot_drift` from the attitude trig tuple ``tr``."""
     sf, cf, st, ct = tr[0], tr[1], tr[2], tr[3]
@@ -116,7 +117,7 @@ def euler_rates_dot_drift_t(tr, p: float, q: float, r: float):
     )
 
 
-@njit(cache=True, inline="always")
+@kernel
 def wrap_angle(a: float) -> float:
     """Wrap an angle to (-π, π]."""
     return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))

@@ -26,8 +26,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .jit import kernel
 from .layout import V_ARM, V_KQ, V_KT, V_LIMITS, V_WMAX, V_WMIN
 
 #: Rotor positions in the body frame [unit arm], one row per rotor (1..4).
@@ -36,19 +36,19 @@ ROTOR_DIRECTIONS = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0],
 ROTOR_SPIN_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])
 
 
-@njit(cache=True, inline="always")
+@kernel
 def rotor_thrust(omega: float, k_t: float) -> float:
     """T_i = C_T π r⁴ ρ ω_i² [N]."""
     return k_t * omega * omega
 
 
-@njit(cache=True, inline="always")
+@kernel
 def rotor_reactive_moment(omega: float, k_q: float) -> float:
     """|Q_i| = C_Q π r⁵ ρ ω_i² [N m]."""
     return k_q * omega * omega
 
 
-@njit(cache=True, inline="always")
+@kernel
 def wrench_from_squared_speeds_scalar(w0: float, w1: float, w2: float, w3: float, veh):
     """(T_T, L, M, N) from (ω1², …, ω4²) with layout and spin above (eq 8); a tuple."""
     kt, kq, arm = veh[V_KT], veh[V_KQ], veh[V_ARM]
@@ -56,7 +56,7 @@ def wrench_from_squared_speeds_scalar(w0: float, w1: float, w2: float, w3: float
             kq * (w0 - w1 + w2 - w3))
 
 
-@njit(cache=True, inline="always")
+@kernel
 def squared_speeds_from_wrench_scalar(u0: float, u1: float, u2: float, u3: float, veh):
     """Exact inverse of :func:`wrench_from_squared_speeds_scalar` (may give ω² < 0)."""
     kt, kq, arm = veh[V_KT], veh[V_KQ], veh[V_ARM]
@@ -67,21 +67,21 @@ def squared_speeds_from_wrench_scalar(u0: float, u1: float, u2: float, u3: float
     return a - b + d, a + c - d, a + b + d, a - c - d
 
 
-@njit(cache=True, inline="always")
+@kernel
 def wrench_from_squared_speeds(w2, veh, out) -> None:
     """(T_T, L, M, N) from (ω1², …, ω4²) with layout and spin above (eq 8), into ``out``."""
     out[0], out[1], out[2], out[3] = wrench_from_squared_speeds_scalar(w2[0], w2[1], w2[2],
                                                                        w2[3], veh)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def squared_speeds_from_wrench(u, veh, out) -> None:
     """Exact inverse of :func:`wrench_from_squared_speeds` (may give ω² < 0), into ``out``."""
     out[0], out[1], out[2], out[3] = squared_speeds_from_wrench_scalar(u[0], u[1], u[2], u[3],
                                                                        veh)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _rotor_speed(w2: float, limits: bool, wmin: float, wmax: float):
     """(ω reported, ω² applied) of one rotor for a commanded ω² (see :func:`actuate`)."""
     if limits:
@@ -91,7 +91,7 @@ def _rotor_speed(w2: float, limits: bool, wmin: float, wmax: float):
     return math.copysign(math.sqrt(abs(w2)), w2), w2
 
 
-@njit(cache=True, inline="always")
+@kernel
 def actuate(u_cmd, veh_belief, veh_true, omega_out, u_out) -> None:
     """Commanded wrench → rotor speeds → wrench the rotors really produce.
 

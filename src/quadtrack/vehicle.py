@@ -15,8 +15,8 @@ import math
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
-from numba import njit
 
+from .jit import kernel
 from .layout import (
     IP,
     IPHI,
@@ -134,7 +134,7 @@ def plant_model_code(name: str) -> int:
     return PLANT_MODELS[require_choice("plant.model", name, PLANT_MODELS)]
 
 
-@njit(cache=True, inline="always")
+@kernel
 def thrust_acceleration(model: int, phi: float, theta: float, psi: float, thrust: float,
                         mass: float):
     """Earth-frame acceleration of the total thrust T_T, (ax, ay, az) [m/s²].
@@ -144,7 +144,7 @@ def thrust_acceleration(model: int, phi: float, theta: float, psi: float, thrust
     return thrust_acceleration_t(model, attitude_trig(phi, theta, psi), thrust, mass)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def thrust_acceleration_t(model: int, tr, thrust: float, mass: float):
     """:func:`thrust_acceleration` from the attitude trig tuple (sφ, cφ, sθ, cθ, sψ, cψ)."""
     sf, cf, st, ct, sp, cp = tr
@@ -154,7 +154,7 @@ def thrust_acceleration_t(model: int, tr, thrust: float, mass: float):
     return (-a * (cp * st * cf + sp * sf), -a * (sp * st * cf - cp * sf), -a * ct * cf)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def rigid_body_rotation(p: float, q: float, r: float, L: float, M: float, N: float, veh):
     """Ω̇ from J Ω̇ + Ω × JΩ = M_b (eq 2), J = diag(Jxx, Jyy, Jzz)."""
     jx, jy, jz = veh[V_JXX], veh[V_JYY], veh[V_JZZ]
@@ -165,7 +165,7 @@ def rigid_body_rotation(p: float, q: float, r: float, L: float, M: float, N: flo
     )
 
 
-@njit(cache=True, inline="always")
+@kernel
 def plant_derivative(model: int, x, wrench, veh, dx) -> None:
     """ẋ of the 12 plant states (layout of :mod:`quadtrack.layout`) under wrench (T_T, L, M, N).
 

@@ -16,19 +16,19 @@ In the coordinates Ξ of eq (13) the loop is χ' = (A0 − B_Z K̄)χ + B_Ξ z_d
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from ..jit import kernel
 from .saturation import gamma_plus, gamma_plus_inverse
 
 
-@njit(cache=True, inline="always")
+@kernel
 def altitude_s(z1: float, zh2: float, s11: float, kp: float, kd: float, g11: float,
                g12: float) -> float:
     """The argument s of γ+ in eq (11)."""
     return kp * z1 + kd * (-zh2 - g11 * z1) - (s11 + g12 * z1)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def estimator_derivative(z1: float, zh2: float, s11: float, s12: float, a_thrust: float,
                          zd4_ff: float, g11: float, g12: float, g13: float):
     """(ẑ2', σ11', σ12') of eq (12); a_thrust = cθcφ T_T/m, zd4_ff = z_d⁽⁴⁾ or 0."""
@@ -36,7 +36,7 @@ def estimator_derivative(z1: float, zh2: float, s11: float, s12: float, a_thrust
     return (a_thrust + s11 + g12 * z1 + g11 * e, s12 + g13 * z1 + g12 * e, g13 * e + zd4_ff)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def gamma_rates(z1: float, zh2: float, s11: float, s12: float, gam: float, dgam: float,
                 ddgam: float, g: float, zd2: float, zd4_ff: float, kp: float, kd: float,
                 g11: float, g12: float, g13: float, order: int):

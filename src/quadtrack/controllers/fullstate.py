@@ -25,8 +25,8 @@ import math
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
-from numba import njit
 
+from ..jit import kernel
 from ..layout import V_G, V_M
 from ..validation import ConfigError, reject_unknown
 from ..vehicle import VehicleParams
@@ -60,7 +60,7 @@ CTRL_FULLSTATE = 3
 OPTION_FIELDS = ("gamma", "design", "yaw", "cancellation", "feedforward", "gamma_dot")
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def fullstate_altitude(z1: float, z2: float, ref, C, O):
     """(γ+, γ̇+, γ̈+) of the full-state altitude law; rates up to order O[O_GDOT]."""
     g = C[V_G]
@@ -78,7 +78,7 @@ def fullstate_altitude(z1: float, z2: float, ref, C, O):
     return gam, gdot, ddgam * sd * sd + dgam * sdd
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def fullstate_output(y, vz, ref, C, O, u) -> None:
     """Wrench u = (T_T, L, M, N) from the paper's measurement y (no ż) plus the measured ż.
 

@@ -34,8 +34,8 @@ import math
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
-from numba import njit
 
+from ..jit import kernel
 from ..layout import (
     IP,
     IPHI,
@@ -69,32 +69,32 @@ CTRL_GEOMETRIC = 1
 
 
 # --- small allocation-free vector algebra on 3-tuples ---------------------------
-@njit(cache=True)
+@kernel(inline=False)
 def vdot(a, b) -> float:
     """a · b."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def vcross(a, b):
     """a × b."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def vlin(ca, a, cb, b):
     """ca a + cb b."""
     return (ca * a[0] + cb * b[0], ca * a[1] + cb * b[1], ca * a[2] + cb * b[2])
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def vlin3(ca, a, cb, b, cc, c):
     """ca a + cb b + cc c."""
     return (ca * a[0] + cb * b[0] + cc * c[0], ca * a[1] + cb * b[1] + cc * c[1],
             ca * a[2] + cb * b[2] + cc * c[2])
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def unit_with_derivatives(a, da, dda):
     """u = a/‖a‖ and its first two time derivatives given ȧ, ä.
 
@@ -109,7 +109,7 @@ def unit_with_derivatives(a, da, dda):
     return u, ud, udd
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def desired_frame(b3, db3, ddb3, psi, dpsi, ddpsi):
     """R_c = [b1c b2c b3c] from b3c and b1d = (cos ψ_d, sin ψ_d, 0) (Lee et al. 2010, §III),
     with Ω_c = (R_cᵀṘ_c)^∨ and Ω̇_c from the derivatives of b3c and ψ_d.
@@ -135,13 +135,13 @@ def desired_frame(b3, db3, ddb3, psi, dpsi, ddpsi):
     return b1, b2, b3, om, dom
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def body_axes(phi: float, theta: float, psi: float):
     """Columns (r1, r2, r3) of R_L = Rᵀ (body → earth): the body axes in the earth frame."""
     return rotation_rows(phi, theta, psi)
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def attitude_error(b1, b2, b3, r1, r2, r3):
     """E = R_cᵀ R_L (E_ij = b_i·r_j), e_R = ½(E − Eᵀ)^∨ and Ψ = ½ tr(I − E).
 
@@ -155,7 +155,7 @@ def attitude_error(b1, b2, b3, r1, r2, r3):
     return E, eR, psi_err
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def transpose_apply(E, v):
     """Eᵀ v for E = R_cᵀR_L (row major 9-tuple): R_LᵀR_c v, a desired-frame vector in body axes."""
     return (E[0] * v[0] + E[3] * v[1] + E[6] * v[2],
@@ -163,7 +163,7 @@ def transpose_apply(E, v):
             E[2] * v[0] + E[5] * v[1] + E[8] * v[2])
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def geometric_terms(x, ref, C, O):
     """Thrust f, desired frame and errors of the SE(3) law at state x.
 
@@ -205,7 +205,7 @@ def geometric_terms(x, ref, C, O):
     return f, E, eR, psi_err, transpose_apply(E, om), transpose_apply(E, dom)
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def geometric_output(x, ref, C, O, u) -> None:
     """Wrench u = (f, M) of Lee et al. (2010) eqs (15)-(16); the law has no states."""
     f, _, eR, _, od, dod = geometric_terms(x, ref, C, O)
@@ -222,7 +222,7 @@ def geometric_output(x, ref, C, O, u) -> None:
     u[3] = -kR * eR[2] - kO * (r - od[2]) + gyro[2] - jz * (wod[2] - dod[2])
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def geometric_attitude_error_series(X, REF, C, O, out) -> None:
     """Ψ = ½ tr(I − R_cᵀR_L) for every logged sample (rows of X, REF), written to out."""
     for i in range(X.shape[0]):

@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
-from numba import njit
 
+from ..jit import kernel
 from ..layout import NVEH, NXC, V_G, V_JXX, V_JYY, V_JZZ, V_M
 from ..validation import (
     ConfigError,
@@ -177,7 +177,7 @@ class PaperOptions:
         return asdict(self)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def attitude_cancellation(p, q, r, tp, tq, tr, veh, printed: bool):
     """M_b = Ω × JΩ + Jτ (corrected eq 14, gives Ω̇ = τ); ``printed`` uses −Ω × JΩ."""
     jx, jy, jz = veh[V_JXX], veh[V_JYY], veh[V_JZZ]
@@ -189,7 +189,7 @@ def attitude_cancellation(p, q, r, tp, tq, tr, veh, printed: bool):
     )
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _altitude(y, xc, ref, C, O):
     z1 = y[2] - ref[2, 0]
     s = altitude_s(z1, xc[0], xc[1], C[G_KP], C[G_KD], C[G_G11], C[G_G12])
@@ -197,7 +197,7 @@ def _altitude(y, xc, ref, C, O):
     return z1, gam, dgam, ddgam
 
 
-@njit(cache=True, inline="always")
+@kernel
 def paper_output(y, xc, ref, C, O, u):
     """Wrench command u = (T_T, L, M, N); returns the estimator derivative (ẑ2', σ11', σ12').
 
@@ -218,7 +218,7 @@ def paper_output(y, xc, ref, C, O, u):
     return dxc
 
 
-@njit(cache=True, inline="always")
+@kernel
 def paper_state_derivative(y, xc, ref, u, C, O):
     """Estimator derivative (12) for a given thrust command u[0] (zero-order hold)."""
     z1 = y[2] - ref[2, 0]

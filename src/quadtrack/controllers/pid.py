@@ -30,8 +30,8 @@ import math
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
-from numba import njit
 
+from ..jit import kernel
 from ..layout import (
     IP,
     IPHI,
@@ -69,12 +69,12 @@ _G = NVEH
  G_RATED_RP, G_RATEI_LIM, G_DCUT) = range(_G, _G + 19)
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def _clip(v: float, lim: float) -> float:
     return min(max(v, -lim), lim)
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def _integrate(state: float, rate: float, lim: float) -> float:
     """Integrator derivative with conditional-integration anti-windup at ±lim."""
     if (state >= lim and rate > 0.0) or (state <= -lim and rate < 0.0):
@@ -82,7 +82,7 @@ def _integrate(state: float, rate: float, lim: float) -> float:
     return rate
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def pid_terms(x, xc, ref, C):
     """The cascade at state x: returns (T_T, L, M, N, dxc as 8-tuple, rate error (p, q, r))."""
     m, g = C[V_M], C[V_G]
@@ -130,20 +130,20 @@ def pid_terms(x, xc, ref, C):
     return (thrust, C[V_JXX] * t0, C[V_JYY] * t1, C[V_JZZ] * t2, dxc, (e0, e1, e2))
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def pid_output(x, xc, ref, C, O, u):
     """Wrench u = (T_T, L, M, N); returns the integrator/filter derivatives (8-tuple)."""
     u[0], u[1], u[2], u[3], d, _ = pid_terms(x, xc, ref, C)
     return d
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def pid_state_derivative(x, xc, ref, u, C, O):
     """Integrator/filter derivatives with x and ref held at the last control tick (ZOH)."""
     return pid_terms(x, xc, ref, C)[4]
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def pid_rate_error(x, xc, ref, C):
     """Rate error e_Ω = Ω_sp − Ω at state x (used to start the D filter without a kick)."""
     return pid_terms(x, xc, ref, C)[5]

@@ -13,8 +13,7 @@ each model's N, J_N and Hessian form, so no formula is written per frame.
 
 from __future__ import annotations
 
-from numba import njit
-
+from ..jit import kernel
 from ..rotations import attitude_trig, euler_rates_dot_drift_t, euler_rates_t, wrap_angle
 
 DESIGN_EQ9 = 0
@@ -27,7 +26,7 @@ YAW_EXACT = 2  # ψ̈ = ψ̈_d − k_dψ(ψ̇ − ψ̇_d) − k_pψ(ψ − ψ_d)
 YAW_MODES = {"regulation": YAW_REGULATION, "error": YAW_ERROR, "exact": YAW_EXACT}
 
 
-@njit(cache=True, inline="always")
+@kernel
 def design_N_jacobian(design: int, tr, fd: float, td: float, pd: float):
     """N(ε), J_N = ∂N/∂ε (row major, 2×3) and q = ε̇ᵀ(∂²N/∂ε²)ε̇ for ε̇ = (fd, td, pd).
 
@@ -72,7 +71,7 @@ def design_N_jacobian(design: int, tr, fd: float, td: float, pd: float):
     return n1, n2, j00, j01, j02, j10, j11, j12, q1, q2
 
 
-@njit(cache=True, inline="always")
+@kernel
 def design_terms(design: int, phi: float, theta: float, psi: float, p: float, q: float, r: float):
     """N, M = (∂N/∂ε)W⁻¹ (2×3, row major) and ṀΩ for the design model.
 
@@ -81,7 +80,7 @@ def design_terms(design: int, phi: float, theta: float, psi: float, p: float, q:
     return design_terms_t(design, attitude_trig(phi, theta, psi), p, q, r)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def design_terms_t(design: int, tr, p: float, q: float, r: float):
     """:func:`design_terms` from the attitude trig tuple ``tr``."""
     fd, td, pd = euler_rates_t(tr, p, q, r)
@@ -101,7 +100,7 @@ def design_terms_t(design: int, tr, p: float, q: float, r: float):
     return n1, n2, m00, m01, m02, m10, m11, m12, md1, md2
 
 
-@njit(cache=True, inline="always")
+@kernel
 def yaw_torque(mode: int, psi: float, r: float, psi_d: float, kp: float, kd: float) -> float:
     """τr of Remark 2: regulation as printed (mode 0) or on the tracking error (mode 1)."""
     if mode == YAW_REGULATION:
@@ -109,7 +108,7 @@ def yaw_torque(mode: int, psi: float, r: float, psi_d: float, kp: float, kd: flo
     return -kp * wrap_angle(psi - psi_d) - kd * r
 
 
-@njit(cache=True, inline="always")
+@kernel
 def planar_torques(design: int, yaw_mode: int, y, ref, gam: float, gdot: float, gddot: float,
                    ff4: float, Kp: float, Kd: float, Ka: float, Kj: float, kpp: float,
                    kdp: float):
@@ -150,7 +149,7 @@ def planar_torques(design: int, yaw_mode: int, y, ref, gam: float, gdot: float, 
     return (m11 * c1 - m01 * c2) / det, (m00 * c2 - m10 * c1) / det, tr
 
 
-@njit(cache=True, inline="always")
+@kernel
 def solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, b0, b1, b2):
     """Solve a 3×3 linear system by Cramer's rule (allocation-free)."""
     c00 = a11 * a22 - a12 * a21

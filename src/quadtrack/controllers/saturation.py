@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from ..jit import kernel
 
 GAMMA_SHIFTED = 0
 GAMMA_SCALED = 1
@@ -21,7 +21,7 @@ GAMMA_UNSCALED = 2
 GAMMA_READINGS = {"shifted": GAMMA_SHIFTED, "scaled": GAMMA_SCALED, "unscaled": GAMMA_UNSCALED}
 
 
-@njit(cache=True, inline="always")
+@kernel
 def gamma_plus(s: float, sigma: float, delta: float, reading: int):
     """(γ+(s), γ+'(s), γ+''(s)) for the selected reading of Definition 1."""
     if reading == GAMMA_SHIFTED:
@@ -35,7 +35,7 @@ def gamma_plus(s: float, sigma: float, delta: float, reading: int):
     return sigma * (delta + th), sigma * sech2 * du, -2.0 * sigma * th * sech2 * du * du
 
 
-@njit(cache=True, inline="always")
+@kernel
 def gamma_plus_inverse(g: float, sigma: float, delta: float, reading: int) -> float:
     """s such that γ+(s) = g, for σ(δ − 1) < g < σ(δ + 1)."""
     u = math.atanh(g / sigma - delta)

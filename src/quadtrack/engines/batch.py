@@ -35,9 +35,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from ..analysis import AXES, NACC, summarize
+from ..jit import kernel
 from ..layout import NVEH, NX, STATUS_NAMES
 from ..results import SimulationResult
 from .fixed_step import NPEAK, PEAK_NAMES, PK_THRUST_MIN, PK_TILT, rk4_loop
@@ -48,7 +49,7 @@ METRIC_COLUMNS = tuple(f"e_{a}_{k}" for a in AXES for k in METRIC_KEYS) + PEAK_N
 DEFAULT_CHUNK = 256
 
 
-@njit(cache=True, parallel=True)
+@kernel(inline=False, parallel=True)
 def batch_kernel(X0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, ref_kind, RP,
                  tilt, t_final, status, t_end, acc, peaks) -> None:
     """Run len(X0) closed loops in parallel (``prange``), writing per-run summaries.

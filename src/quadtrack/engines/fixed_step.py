@@ -18,12 +18,13 @@ Structure (one copy of each piece, shared by the single-run and the batch engine
   :mod:`quadtrack.engines.batch` — many runs in parallel (summaries only); both
   call :func:`rk4_loop`.
 
-Compiled-code caching: every function is ``njit(cache=True)`` (the batch kernel also
-``parallel=True``); the machine code is written to numba's disk cache on first use, so
-a second process loads it instead of compiling (``benchmarks/run_benchmarks.py``
-measures both: ≈ 16 s + 6 s cold, ≈ 0.2 s warm). The cache directory is chosen by
-:mod:`quadtrack._cache` (keyed by a hash of the package source, so an edit in a callee's
-file cannot leave stale machine code; ``NUMBA_CACHE_DIR`` set by the user wins).
+Compiled-code caching: every function is compiled with :func:`quadtrack.jit.kernel`
+(``njit(cache=True)``; the batch kernel also ``parallel=True``); the machine code is
+written to numba's disk cache on first use, so a second process loads it instead of
+compiling (``benchmarks/run_benchmarks.py`` measures both, cold and warm). The cache
+directory is chosen by :mod:`quadtrack._cache` (keyed by a hash of the package source,
+so an edit in a callee's file cannot leave stale machine code; ``NUMBA_CACHE_DIR`` set
+by the user wins).
 
 References the compiled engine runs: the HARMONIC and PPOLY kernels of
 :mod:`quadtrack.references` natively (paper eq 19, hover, circle, helix, lemniscate,
@@ -35,10 +36,10 @@ kernel, exact on the RK4 stage grid; see :func:`quadtrack.engines.compiled_refer
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from ..analysis import NACC, accumulate, error_sample
 from ..closedloop import domain_status, held_loop_eval, loop_eval_at_reference
+from ..jit import kernel
 from ..layout import IPHI, ITHETA, NX, STATUS_NONFINITE, STATUS_OK
 from ..references import reference_eval
 
@@ -53,7 +54,7 @@ PEAK_NAMES = ("thrust_max", "thrust_min", "L_abs_max", "M_abs_max", "N_abs_max",
 _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
-@njit(cache=True, _nrt=False)
+@kernel(inline=False, _nrt=False)
 def rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act,
              K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn) -> None:
     """One classical RK4 step of ``h`` from (t, x) into ``xn`` (continuous or ZOH).
@@ -93,7 +94,7 @@ def rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd
         xn[j] = x[j] + h / 6.0 * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP, ref_log,
             t_final, acc, peaks) -> None:
     """One logged sample: store it (``store``) and/or stream it into acc/peaks (``stats``)."""
@@ -115,7 +116,7 @@ def _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_k
         peaks[PK_TILT] = max(peaks[PK_TILT], abs(x[IPHI]), abs(x[ITHETA]))
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, ref_kind, RP,
              tilt_limit, store, T, X, U, UC, W, stats, t_final, acc, peaks):
     """The fixed-step time loop shared by :func:`rk4_run` and the batch engine.
@@ -177,7 +178,7 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     return ilog, status, t0 + i * dt
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def rk4_run(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, ref_kind, RP,
             tilt_limit):
     """Integrate the closed loop for ``nsteps`` RK4 steps of ``dt`` from (t0, x0).
