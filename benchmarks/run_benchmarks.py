@@ -132,7 +132,8 @@ def bench_paper(repeats: int, adaptive_repeats: int, adaptive_zoh_repeats: int) 
         reps = adaptive_repeats if label == "continuous" else adaptive_zoh_repeats
         run_adaptive(s.with_(duration=0.05))  # warm-up
         amed, ats = _median_time(lambda s=s: run_adaptive(s), reps)
-        out[label] = {"duration_s": s.duration, "rk4_wall_s": med, "rk4_all_s": ts,
+        out[label] = {"duration_s": s.duration, "rk4_wall_s": med, "rk4_best_s": min(ts),
+                      "rk4_all_s": ts,
                       "rk4_realtime_factor": s.duration / med,
                       "adaptive_wall_s": amed, "adaptive_all_s": ats,
                       "adaptive_realtime_factor": s.duration / amed,
@@ -168,7 +169,8 @@ def _fmt(results: dict) -> str:
     lines = []
     for label, r in results["paper"].items():
         lines.append(f"paper {label:11s} rk4 {1e3 * r['rk4_wall_s']:8.1f} ms "
-                     f"({r['rk4_realtime_factor']:7.0f}x RT)   adaptive "
+                     f"(best {1e3 * r['rk4_best_s']:.1f} ms; "
+                     f"{r['rk4_realtime_factor']:7.0f}x RT)   adaptive "
                      f"{1e3 * r['adaptive_wall_s']:8.1f} ms ({r['adaptive_realtime_factor']:6.0f}x"
                      f" RT)   adaptive/rk4 {r['adaptive_over_rk4']:6.1f}")
     c = results.get("compile")
@@ -187,7 +189,7 @@ def _fmt(results: dict) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
-    ap.add_argument("--repeats", type=int, default=7, help="repeats of the compiled runs")
+    ap.add_argument("--repeats", type=int, default=21, help="repeats of the compiled runs")
     ap.add_argument("--adaptive-repeats", type=int, default=3)
     ap.add_argument("--adaptive-zoh-repeats", type=int, default=1,
                     help="the adaptive ZOH run is one solve_ivp per control period (slow)")

@@ -94,10 +94,11 @@ class PaperGains:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            require_finite(f"gains.{f.name}", getattr(self, f.name))
-        require_positive("gains.sigma", self.sigma)
+            require_finite(f"controller.gains.{f.name}", getattr(self, f.name))
+        require_positive("controller.gains.sigma", self.sigma)
         if self.delta <= 1.0:
-            raise ConfigError(f"gains.delta must be > 1 (Definition 1), got {self.delta}")
+            raise ConfigError(f"controller.gains.delta must be > 1 (Definition 1), got "
+                              f"{self.delta}")
 
     def to_array(self) -> np.ndarray:
         return np.array([getattr(self, f.name) for f in fields(self)])
