@@ -129,17 +129,35 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     the others to -inf or 0; tilt in rad). Returns (number logged, status, t_end).
     """
     n = x0.shape[0]
-    x = x0.copy()
-    xn = np.empty(n)
-    K = np.zeros((4, n))
-    kd = np.zeros(n)
-    xs, x_tick = np.zeros(n), np.zeros(n)
-    ref = np.empty((4, 5))
-    u_cmd, omega, u_act = np.zeros(4), np.zeros(4), np.zeros(4)
-    s_ref = np.empty((4, 5))
-    s_u, s_w, s_a = np.empty(4), np.empty(4), np.empty(4)
-    ref_tick = np.empty((4, 5))
-    ref_log = np.empty((4, 5))
+    # One contiguous workspace (< 4 KiB for the built-in kernels) for every buffer the hot
+    # loop stores to and for copies of the small parameter arrays it reads: their relative
+    # placement is then fixed, and a run's speed no longer depends on where the allocator
+    # happens to put them (measured: 28 vs 45 ms for the same run, from 4K aliasing).
+    npp, ncc = P.shape[0], C.shape[0]
+    nrp = RP.shape[0] if RP.shape[0] <= 512 else 0
+    Wk = np.zeros(9 * n + 80 + 24 + npp + ncc + nrp)
+    x, xn, kd, xs, x_tick = (Wk[0:n], Wk[n:2 * n], Wk[2 * n:3 * n], Wk[3 * n:4 * n],
+                             Wk[4 * n:5 * n])
+    K = Wk[5 * n:9 * n].reshape((4, n))
+    o = 9 * n
+    ref, s_ref = Wk[o:o + 20].reshape((4, 5)), Wk[o + 20:o + 40].reshape((4, 5))
+    ref_tick, ref_log = Wk[o + 40:o + 60].reshape((4, 5)), Wk[o + 60:o + 80].reshape((4, 5))
+    o += 80
+    u_cmd, omega, u_act = Wk[o:o + 4], Wk[o + 4:o + 8], Wk[o + 8:o + 12]
+    s_u, s_w, s_a = Wk[o + 12:o + 16], Wk[o + 16:o + 20], Wk[o + 20:o + 24]
+    o += 24
+    Pw, Cw = Wk[o:o + npp], Wk[o + npp:o + npp + ncc]
+    o += npp + ncc
+    RPw = Wk[o:o + nrp] if nrp > 0 else RP
+    for j in range(n):
+        x[j] = x0[j]
+    for j in range(npp):
+        Pw[j] = P[j]
+    for j in range(ncc):
+        Cw[j] = C[j]
+    for j in range(nrp):
+        RPw[j] = RP[j]
+    P, C, RP = Pw, Cw, RPw
     hold = hold_steps > 0
     status = domain_status(x, tilt_limit)
     ilog = 0
