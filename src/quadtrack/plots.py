@@ -48,26 +48,20 @@ def paper_figures(res: SimulationResult, outdir: str | Path, prefix: str = "fig"
     ax.legend()
     paths.append(_save(fig, out / f"{prefix}2_error_xy.png"))
 
-    fig, a, b = _two_panels("Tracking error ($e_z$)", r"Tracking error ($e_\psi$)")
-    a.plot(t, e["z"], **_STYLE)
-    a.set_ylabel("Z position error (m)")
-    b.plot(t, e["psi"], **_STYLE)
-    b.set_ylabel("Orientation error (rad)")
-    paths.append(_save(fig, out / f"{prefix}3_error_z_psi.png"))
-
-    fig, a, b = _two_panels("Total thrust", "Moment around x")
-    a.plot(t, res.wrench[:, 0], **_STYLE)
-    a.set_ylabel("Applied force (N)")
-    b.plot(t, res.wrench[:, 1], **_STYLE)
-    b.set_ylabel("Applied moment (Nm)")
-    paths.append(_save(fig, out / f"{prefix}4_thrust_L.png"))
-
-    fig, a, b = _two_panels("Moment around y", "Moment around z")
-    a.plot(t, res.wrench[:, 2], **_STYLE)
-    a.set_ylabel("Applied moment (Nm)")
-    b.plot(t, res.wrench[:, 3], **_STYLE)
-    b.set_ylabel("Applied moment (Nm)")
-    paths.append(_save(fig, out / f"{prefix}5_M_N.png"))
+    pairs = (
+        ("3_error_z_psi", ("Tracking error ($e_z$)", e["z"], "Z position error (m)"),
+         (r"Tracking error ($e_\psi$)", e["psi"], "Orientation error (rad)")),
+        ("4_thrust_L", ("Total thrust", res.wrench[:, 0], "Applied force (N)"),
+         ("Moment around x", res.wrench[:, 1], "Applied moment (Nm)")),
+        ("5_M_N", ("Moment around y", res.wrench[:, 2], "Applied moment (Nm)"),
+         ("Moment around z", res.wrench[:, 3], "Applied moment (Nm)")),
+    )
+    for name, top, bottom in pairs:
+        fig, a, b = _two_panels(top[0], bottom[0])
+        for ax, (_, series, ylabel) in ((a, top), (b, bottom)):
+            ax.plot(t, series, **_STYLE)
+            ax.set_ylabel(ylabel)
+        paths.append(_save(fig, out / f"{prefix}{name}.png"))
 
     fig, a, b = _two_panels("Orientation around x and y", "Angular rate around x and y")
     a.plot(t, res["phi"], "-", label=r"$\phi$", **_STYLE)
