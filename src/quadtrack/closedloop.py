@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .controllers.dispatch import controller_output, controller_state_derivative
 from .jit import kernel
 from .layout import IPHI, ITHETA, IXC, NX, STATUS_NONFINITE, STATUS_OK, STATUS_TILT
@@ -67,13 +65,3 @@ def domain_status(x, tilt_limit) -> int:
     if abs(x[IPHI]) >= tilt_limit[0] or abs(x[ITHETA]) >= tilt_limit[1]:
         return STATUS_TILT
     return STATUS_OK
-
-
-def closed_loop_rhs(t: float, x: np.ndarray, plant_model: int, P: np.ndarray, C: np.ndarray,
-                    O: np.ndarray, ref_kind: int, RP: np.ndarray) -> np.ndarray:
-    """Convenience wrapper returning ẋ (allocates; for solve_ivp and tests)."""
-    dx = np.empty(NX)
-    ref = np.empty((4, 5))
-    u_cmd, omega, u_act = np.empty(4), np.empty(4), np.empty(4)
-    closed_loop_eval(t, x, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act, dx)
-    return dx
