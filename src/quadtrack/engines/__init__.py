@@ -52,10 +52,7 @@ def run_rk4(scenario) -> SimulationResult:
 def run_adaptive(scenario) -> SimulationResult:
     """Adaptive reference: solve_ivp (DOP853, rtol/atol of the scenario)."""
     pm, P, C, O = _arrays(scenario)
-    spec = scenario.reference.compiled_spec()
-    if spec is None:  # a Python-only trajectory: fine tabulation for the compiled loop
-        spec = scenario.reference.tabulate(0.0, scenario.dt / 2.0, 2 * scenario.n_steps + 1)
-    loop = _Loop(pm, P, C, O, *spec)
+    loop = _Loop(pm, P, C, O, *compiled_reference(scenario))
     t_log = np.arange(0, scenario.n_steps + 1, scenario.log_every) * scenario.dt
     period = 0.0 if scenario.control == "continuous" else scenario.hold_steps * scenario.dt
     out = adaptive_run(scenario.initial_vector(), scenario.n_steps * scenario.dt, t_log, period,
