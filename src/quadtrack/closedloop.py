@@ -17,10 +17,11 @@ import math
 
 from .controllers.dispatch import controller_output, controller_state_derivative
 from .jit import kernel
-from .layout import IPHI, ITHETA, IXC, NX, STATUS_NONFINITE, STATUS_OK, STATUS_TILT
+from .layout import IPHI, IPSI, ITHETA, IXC, NX, STATUS_NONFINITE, STATUS_OK, STATUS_TILT
 from .references import reference_eval
+from .rotations import attitude_trig
 from .rotors import actuate
-from .vehicle import plant_derivative
+from .vehicle import plant_derivative, plant_derivative_t
 
 
 @kernel
@@ -36,9 +37,12 @@ def loop_eval_at_reference(x, ref, plant_model, P, C, O, u_cmd, omega, u_act, dx
     """ẋ of the closed loop at x for a reference ``ref`` already evaluated at that time."""
     for i in range(IXC, NX):
         dx[i] = 0.0
-    controller_output(x, ref, C, O, u_cmd, dx)
+    # the attitude's sines once, for the controller and the plant (the stores to u and dx
+    # in between would otherwise make the compiler reload x and take them again)
+    tr = attitude_trig(x[IPHI], x[ITHETA], x[IPSI])
+    controller_output(x, tr, ref, C, O, u_cmd, dx)
     actuate(u_cmd, C, P, omega, u_act)  # C starts with the belief vehicle block
-    plant_derivative(plant_model, x, u_act, P, dx)
+    plant_derivative_t(plant_model, x, tr, u_act, P, dx)
 
 
 @kernel

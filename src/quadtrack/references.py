@@ -32,26 +32,31 @@ REF_TABLE = 2
 
 @kernel
 def _harmonic_eval(rp, t, out) -> None:
-    nterm = int(rp[0])
-    stride = 2 + 3 * nterm
+    # layout (see Harmonic._pack): [nfreq, offsets(4), rates(4), then per frequency
+    # w, nterm, nterm × (axis, α, β)] with a·sin(wt + φ) = α sin wt + β cos wt
     for a in range(NREF_OUT):
-        base = 1 + a * stride
-        out[a, 0] = rp[base] + rp[base + 1] * t
-        out[a, 1] = rp[base + 1]
+        out[a, 0] = rp[1 + a] + rp[5 + a] * t
+        out[a, 1] = rp[5 + a]
         for k in range(2, NREF_ORDER):
             out[a, k] = 0.0
-        for j in range(nterm):
-            amp = rp[base + 2 + 3 * j]
-            w = rp[base + 3 + 3 * j]
-            ph = rp[base + 4 + 3 * j]
-            arg = w * t + ph
-            s, c = math.sin(arg), math.cos(arg)
-            # d^k/dt^k a sin(wt+φ) = a w^k sin(wt + φ + kπ/2)
-            out[a, 0] += amp * s
-            out[a, 1] += amp * w * c
-            out[a, 2] -= amp * w * w * s
-            out[a, 3] -= amp * w * w * w * c
-            out[a, 4] += amp * w * w * w * w * s
+    nfreq = int(rp[0])
+    i = 9
+    for _ in range(nfreq):
+        w, nterm = rp[i], int(rp[i + 1])
+        i += 2
+        s, c = math.sin(w * t), math.cos(w * t)  # once per distinct frequency
+        w2 = w * w
+        for _ in range(nterm):
+            a, al, be = int(rp[i]), rp[i + 1], rp[i + 2]
+            i += 3
+            v0 = al * s + be * c
+            v1 = w * (al * c - be * s)
+            # d^k/dt^k: v0, v1, −w²v0, −w²v1, w⁴v0
+            out[a, 0] += v0
+            out[a, 1] += v1
+            out[a, 2] -= w2 * v0
+            out[a, 3] -= w2 * v1
+            out[a, 4] += w2 * w2 * v0
 
 
 @kernel
@@ -174,15 +179,25 @@ class Harmonic(Trajectory):
         rate = require_vector("reference.rate", list(rate), 4)
         if len(terms) != 4:
             raise ConfigError("reference.terms must have 4 lists (x, y, z, psi)")
-        nterm = max(1, max(len(t) for t in terms))
-        rp = [float(nterm)]
-        for a in range(4):
-            rp += [offset[a], rate[a]]
-            ts = list(terms[a]) + [(0.0, 0.0, 0.0)] * (nterm - len(terms[a]))
-            for amp, w, ph in ts:
-                rp += [float(amp), float(w), float(ph)]
-        self._spec = (REF_HARMONIC, np.array(rp))
+        terms = [[require_vector(f"reference.terms[{a}][{j}] (amp, freq, phase)",
+                                 list(term) if isinstance(term, list | tuple) else term, 3)
+                  for j, term in enumerate(ts)] for a, ts in enumerate(terms)]
+        self._spec = (REF_HARMONIC, self._pack(offset, rate, terms))
         self.offset, self.rate, self.terms = offset, rate, [list(t) for t in terms]
+
+    @staticmethod
+    def _pack(offset, rate, terms) -> np.ndarray:
+        """Kernel parameters, terms grouped by frequency so each sin/cos pair is taken once
+        per distinct frequency (eq 19 has two: ω and 2ω)."""
+        groups: dict[float, list[float]] = {}
+        for a, ts in enumerate(terms):
+            for amp, w, ph in ts:
+                groups.setdefault(float(w), []).extend(
+                    [float(a), amp * math.cos(ph), amp * math.sin(ph)])
+        rp = [float(len(groups)), *offset, *rate]
+        for w, vals in groups.items():
+            rp += [w, len(vals) / 3, *vals]
+        return np.array(rp, dtype=float)
 
     def describe(self) -> dict:
         return {"type": "harmonic", "offset": list(self.offset), "rate": list(self.rate),

@@ -171,10 +171,14 @@ def plant_derivative(model: int, x, wrench, veh, dx) -> None:
 
     Writes dx[0:12]; the wrench is the one the rotors actually produce.
     """
-    phi, theta, psi = x[IPHI], x[ITHETA], x[IPSI]
+    plant_derivative_t(model, x, attitude_trig(x[IPHI], x[ITHETA], x[IPSI]), wrench, veh, dx)
+
+
+@kernel
+def plant_derivative_t(model: int, x, tr, wrench, veh, dx) -> None:
+    """:func:`plant_derivative` with the attitude trig tuple ``tr`` of x's Euler angles given."""
     p, q, r = x[IP], x[IQ], x[IR]
     m = veh[V_M]
-    tr = attitude_trig(phi, theta, psi)
     ax, ay, az = thrust_acceleration_t(model, tr, wrench[0], m)
     dx[0] = x[IVX]
     dx[1] = x[IVY]

@@ -10,7 +10,7 @@ from ..jit import kernel
 from ..layout import IXC
 from .fullstate import CTRL_FULLSTATE, fullstate_output
 from .geometric import CTRL_GEOMETRIC, geometric_output
-from .paper import paper_output, paper_state_derivative
+from .paper import paper_output_t, paper_state_derivative
 from .pid import CTRL_PID, pid_output, pid_state_derivative
 
 CTRL_PAPER = 0
@@ -41,12 +41,14 @@ def _store8(dx, d) -> None:
 
 
 @kernel
-def controller_output(x, ref, C, O, u, dx) -> None:
-    """Wrench command u (T_T, L, M, N) at state x; writes the controller-state derivatives
-    into dx[IXC:] (the caller zeroes the slots a law does not use)."""
+def controller_output(x, tr, ref, C, O, u, dx) -> None:
+    """Wrench command u (T_T, L, M, N) at state x (``tr``: attitude trig tuple of x's
+    Euler angles); writes the controller-state derivatives into dx[IXC:] (the caller
+    zeroes the slots a law does not use)."""
     kind = O[0]
     if kind == CTRL_PAPER:
-        _store3(dx, paper_output(paper_measurement(x), controller_states(x), ref, C, O, u))
+        _store3(dx, paper_output_t(paper_measurement(x), tr, controller_states(x), ref, C, O,
+                                   u))
     elif kind == CTRL_GEOMETRIC:
         geometric_output(x, ref, C, O, u)
     elif kind == CTRL_PID:

@@ -21,13 +21,13 @@ bounded function is :func:`~quadtrack.controllers.saturation.gamma_plus`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
 from ..jit import kernel
 from ..layout import V_G, V_M
+from ..rotations import attitude_trig
 from ..validation import ConfigError, reject_unknown
 from ..vehicle import VehicleParams
 from .base import Controller
@@ -87,9 +87,10 @@ def fullstate_output(y, vz, ref, C, O, u) -> None:
     z1 = y[2] - ref[2, 0]
     z2 = vz - ref[2, 1]
     gam, gdot, gddot = fullstate_altitude(z1, z2, ref, C, O)
-    u[0] = C[V_M] * gam / (math.cos(y[5]) * math.cos(y[6]))
+    trig = attitude_trig(y[5], y[6], y[7])
+    u[0] = C[V_M] * gam / (trig[1] * trig[3])
     ff4 = 1.0 if O[O_FF] else 0.0
-    tp, tq, tr = planar_torques(O[O_DESIGN], O[O_YAW], y, ref, gam, gdot, gddot, ff4,
+    tp, tq, tr = planar_torques(O[O_DESIGN], O[O_YAW], y, trig, ref, gam, gdot, gddot, ff4,
                                 C[G_KPX], C[G_KDX], C[G_KAX], C[G_KJX], C[G_KPPSI], C[G_KDPSI])
     u[1], u[2], u[3] = attitude_cancellation(y[8], y[9], y[10], tp, tq, tr, C, O[O_CANCEL] == 1)
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..jit import kernel
 from ..layout import NVEH, NXC, V_G, V_JXX, V_JYY, V_JZZ, V_M
+from ..rotations import attitude_trig
 from ..validation import (
     ConfigError,
     reject_unknown,
@@ -205,17 +206,25 @@ def paper_output(y, xc, ref, C, O, u):
     y: measurement (see :data:`MEAS_FIELDS`, no ż); xc: (ẑ2, σ11, σ12, …) (tuple or
     array); ref: (4, 5); C: belief vehicle block + :class:`PaperGains`; O: options.
     """
+    return paper_output_t(y, attitude_trig(y[5], y[6], y[7]), xc, ref, C, O, u)
+
+
+@kernel
+def paper_output_t(y, tr, xc, ref, C, O, u):
+    """:func:`paper_output` with the attitude trig tuple ``tr`` of y[5:8] given (the
+    closed loop takes the sines once for controller and plant)."""
     z1, gam, dgam, ddgam = _altitude(y, xc, ref, C, O)
-    cc = np.cos(y[5]) * np.cos(y[6])
+    cc = tr[1] * tr[3]  # cφ cθ
     u[0] = C[V_M] * gam / cc  # eq (11)
     ff4 = 1.0 if O[O_FF] else 0.0
     g11, g12, g13 = C[G_G11], C[G_G12], C[G_G13]
     dxc = estimator_derivative(z1, xc[0], xc[1], xc[2], gam, ff4 * ref[2, 4], g11, g12, g13)
     gdot, gddot = gamma_rates(z1, xc[0], xc[1], xc[2], gam, dgam, ddgam, C[V_G], ref[2, 2],
                               ff4 * ref[2, 4], C[G_KP], C[G_KD], g11, g12, g13, O[O_GDOT])
-    tp, tq, tr = planar_torques(O[O_DESIGN], O[O_YAW], y, ref, gam, gdot, gddot, ff4,
-                                C[G_KPX], C[G_KDX], C[G_KAX], C[G_KJX], C[G_KPPSI], C[G_KDPSI])
-    u[1], u[2], u[3] = attitude_cancellation(y[8], y[9], y[10], tp, tq, tr, C, O[O_CANCEL] == 1)
+    tp, tq, t_r = planar_torques(O[O_DESIGN], O[O_YAW], y, tr, ref, gam, gdot, gddot, ff4,
+                                 C[G_KPX], C[G_KDX], C[G_KAX], C[G_KJX], C[G_KPPSI], C[G_KDPSI])
+    u[1], u[2], u[3] = attitude_cancellation(y[8], y[9], y[10], tp, tq, t_r, C,
+                                             O[O_CANCEL] == 1)
     return dxc
 
 

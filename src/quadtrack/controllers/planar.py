@@ -109,19 +109,19 @@ def yaw_torque(mode: int, psi: float, r: float, psi_d: float, kp: float, kd: flo
 
 
 @kernel
-def planar_torques(design: int, yaw_mode: int, y, ref, gam: float, gdot: float, gddot: float,
-                   ff4: float, Kp: float, Kd: float, Ka: float, Kj: float, kpp: float,
-                   kdp: float):
+def planar_torques(design: int, yaw_mode: int, y, tr, ref, gam: float, gdot: float,
+                   gddot: float, ff4: float, Kp: float, Kd: float, Ka: float, Kj: float,
+                   kpp: float, kdp: float):
     """Body angular accelerations τ = (τp, τq, τr) of eq (16) and the yaw law.
 
-    ``y`` is the measurement (x, y, z, vx, vy, φ, θ, ψ, p, q, r) (no ż); ``ref`` the
+    ``y`` is the measurement (x, y, z, vx, vy, φ, θ, ψ, p, q, r) (no ż), ``tr`` its
+    attitude trig tuple (:func:`~quadtrack.rotations.attitude_trig` of y[5:8]); ``ref`` the
     (4, 5) reference. With γ̇+ = γ̈+ = 0 and ff4 = 0 this is the paper's law:
     [τp τq]ᵀ = M̄⁻¹((1/γ+)(−K_p X1 − K_d X2 − K_a X3 − K_j X4) − ṀΩ − m̄ τr),
     X3 = γ+N − Ẍ_d, X4 = γ̇+N + γ+MΩ − X_d⁽³⁾. With them it cancels every term of Ẋ4.
     """
-    phi, theta, psi = y[5], y[6], y[7]
+    psi = y[7]
     p, q, r = y[8], y[9], y[10]
-    tr = attitude_trig(phi, theta, psi)
     n1, n2, m00, m01, m02, m10, m11, m12, md1, md2 = design_terms_t(design, tr, p, q, r)
     mo1 = m00 * p + m01 * q + m02 * r
     mo2 = m10 * p + m11 * q + m12 * r
@@ -142,11 +142,11 @@ def planar_torques(design: int, yaw_mode: int, y, ref, gam: float, gdot: float, 
         _, _, w3 = euler_rates_dot_drift_t(tr, p, q, r)
         vpsi = ref[3, 2] - kdp * (pd - ref[3, 1]) - kpp * wrap_angle(psi - ref[3, 0])
         return solve3(m00, m01, m02, m10, m11, m12, 0.0, sf / ct, cf / ct, b1, b2, vpsi - w3)
-    tr = yaw_torque(yaw_mode, psi, r, ref[3, 0], kpp, kdp)
+    t_r = yaw_torque(yaw_mode, psi, r, ref[3, 0], kpp, kdp)
     det = m00 * m11 - m01 * m10
-    c1 = b1 - m02 * tr
-    c2 = b2 - m12 * tr
-    return (m11 * c1 - m01 * c2) / det, (m00 * c2 - m10 * c1) / det, tr
+    c1 = b1 - m02 * t_r
+    c2 = b2 - m12 * t_r
+    return (m11 * c1 - m01 * c2) / det, (m00 * c2 - m10 * c1) / det, t_r
 
 
 @kernel

@@ -55,13 +55,17 @@ _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
 @kernel(inline=False, _nrt=False)
-def rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega, u_act,
-             K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn) -> None:
+def rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, ref_next,
+             ref_ready, u_cmd, omega, u_act, K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a,
+             xn) -> None:
     """One classical RK4 step of ``h`` from (t, x) into ``xn`` (continuous or ZOH).
 
     The sample buffers (ref, u_cmd, omega, u_act) hold the controller's values at
     (t, x) afterwards (the logged sample); K (4, n) holds the stage derivatives k1..k4,
     kd, xs and s_* are scratch; x_tick, ref_tick the held measurement and reference (ZOH).
+    Continuous control evaluates the reference of the last stage at ``t_next`` (= t + h,
+    as the time loop computes it) into ``ref_next``; the next step passes ``ref_ready``
+    and starts from it instead of evaluating the reference at the same time again.
     The stages run in one loop so each closed-loop function has a single call site
     (it is inlined once: compile time stays small and no array views leave the step).
     """
@@ -75,10 +79,16 @@ def rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd
             # fills the sample buffers, the other stages scratch
             if stage == 0:
                 rb, ub, wb, ab = ref, u_cmd, omega, u_act
+            elif stage == 3:
+                rb, ub, wb, ab = ref_next, s_u, s_w, s_a
             else:
                 rb, ub, wb, ab = s_ref, s_u, s_w, s_a
-            if stage != 2:  # stages 2 and 3 share the time t + h/2: one reference evaluation
-                reference_eval(ref_kind, RP, t + a, rb)
+            if stage == 0 and ref_ready:
+                for a_ in range(ref.shape[0]):
+                    for k in range(ref.shape[1]):
+                        ref[a_, k] = ref_next[a_, k]
+            elif stage != 2:  # stages 2 and 3 share the time t + h/2: one evaluation
+                reference_eval(ref_kind, RP, t_next if stage == 3 else t + a, rb)
             loop_eval_at_reference(xs, rb, plant_model, P, C, O, ub, wb, ab, kd)
             if hold:  # element-wise copies: slice assignment would need the allocator
                 for j in range(n):
@@ -135,14 +145,15 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     # happens to put them (measured: 28 vs 45 ms for the same run, from 4K aliasing).
     npp, ncc = P.shape[0], C.shape[0]
     nrp = RP.shape[0] if RP.shape[0] <= 512 else 0
-    Wk = np.zeros(9 * n + 80 + 24 + npp + ncc + nrp)
+    Wk = np.zeros(9 * n + 100 + 24 + npp + ncc + nrp)
     x, xn, kd, xs, x_tick = (Wk[0:n], Wk[n:2 * n], Wk[2 * n:3 * n], Wk[3 * n:4 * n],
                              Wk[4 * n:5 * n])
     K = Wk[5 * n:9 * n].reshape((4, n))
     o = 9 * n
     ref, s_ref = Wk[o:o + 20].reshape((4, 5)), Wk[o + 20:o + 40].reshape((4, 5))
     ref_tick, ref_log = Wk[o + 40:o + 60].reshape((4, 5)), Wk[o + 60:o + 80].reshape((4, 5))
-    o += 80
+    ref_next = Wk[o + 80:o + 100].reshape((4, 5))
+    o += 100
     u_cmd, omega, u_act = Wk[o:o + 4], Wk[o + 4:o + 8], Wk[o + 8:o + 12]
     s_u, s_w, s_a = Wk[o + 12:o + 16], Wk[o + 16:o + 20], Wk[o + 20:o + 24]
     o += 24
@@ -165,18 +176,22 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     h = dt
     while True:
         t = t0 + i * dt
+        t_next = t0 + (i + 1) * dt
         tick = hold and i % hold_steps == 0
+        ref_ready = not hold and i > 0  # the previous step's last stage evaluated ref(t)
         final = status != STATUS_OK or i == nsteps
         if final:
             # the last sample: one more step fills the buffers at (t, x); xn is discarded
-            rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega,
-                     u_act, K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn)
+            rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref,
+                     ref_next, ref_ready, u_cmd, omega, u_act, K, kd, xs, x_tick, ref_tick, s_ref,
+                     s_u, s_w, s_a, xn)
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
                     ref_log, t_final, acc, peaks)
             ilog += 1
             break
-        rk4_step(t, h, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, u_cmd, omega,
-                 u_act, K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a, xn)
+        rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, ref_next,
+                 ref_ready, u_cmd, omega, u_act, K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w,
+                 s_a, xn)
         logged = i % log_every == 0
         if logged:
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
