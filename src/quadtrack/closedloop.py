@@ -55,7 +55,7 @@ def held_loop_eval(x, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, dx) 
     plant_derivative(plant_model, x, u_act, P, dx)
 
 
-@kernel(inline=False)
+@kernel
 def domain_status(x, tilt_limit) -> int:
     """STATUS_OK inside the domain, else why not (non-finite or tilt).
 

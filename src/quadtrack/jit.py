@@ -3,17 +3,17 @@
 ``@kernel`` = ``numba.njit(cache=True, inline="always", fastmath=FASTMATH)``: cached on
 disk (see :mod:`quadtrack._cache`), inlined into its caller so the hot path compiles to
 one function without reference counting, and with the fast-math flags that only
-re-associate, contract (FMA) and use reciprocals. ``nnan``/``ninf`` are *not* set, so
-non-finite values are still detected exactly (the engines' domain check relies on it).
-Measured effect of the flags on the paper's run: states differ by ≤ 1.1e-13 from the
-strict-IEEE build, run time 31 → 27 ms.
-"""
+contract (FMA), use reciprocals, ignore the sign of zero and allow approximate library
+functions. Not set: ``reassoc`` (re-association would undo compensated arithmetic such
+as the argument reduction of :func:`quadtrack.trig.sincos`) and ``nnan``/``ninf`` (the
+engines' domain check must see non-finite values exactly).
+Measured effect of the flags on the paper's run: see benchmarks/README.md."""
 
 from __future__ import annotations
 
 from numba import njit
 
-FASTMATH = {"contract", "arcp", "nsz", "reassoc", "afn"}
+FASTMATH = {"contract", "arcp", "nsz", "afn"}
 
 
 def kernel(func=None, *, inline: bool = True, **options):

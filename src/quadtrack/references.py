@@ -23,6 +23,7 @@ import numpy as np
 
 from .jit import kernel
 from .layout import NREF_ORDER, NREF_OUT
+from .trig import sincos
 from .validation import ConfigError, require_finite, require_positive, require_vector
 
 REF_HARMONIC = 0
@@ -44,7 +45,7 @@ def _harmonic_eval(rp, t, out) -> None:
     for _ in range(nfreq):
         w, nterm = rp[i], int(rp[i + 1])
         i += 2
-        s, c = math.sin(w * t), math.cos(w * t)  # once per distinct frequency
+        s, c = sincos(w * t)  # once per distinct frequency
         w2 = w * w
         for _ in range(nterm):
             a, al, be = int(rp[i]), rp[i + 1], rp[i + 2]

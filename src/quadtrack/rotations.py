@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from .jit import kernel
+from .trig import sincos
 
 
 @kernel
@@ -73,15 +74,17 @@ def euler_rate_matrix_inv(phi: float, theta: float) -> np.ndarray:
 def attitude_trig(phi: float, theta: float, psi: float):
     """(sφ, cφ, sθ, cθ, sψ, cψ): computed once per evaluation and passed to the ``*_t``
     functions, so the hot path takes each sine and cosine once."""
-    return (math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), math.sin(psi),
-            math.cos(psi))
+    sf, cf = sincos(phi)
+    st, ct = sincos(theta)
+    sp, cp = sincos(psi)
+    return (sf, cf, st, ct, sp, cp)
 
 
 @kernel
 def euler_rates_t(tr, p: float, q: float, r: float):
     """ε̇ = W⁻¹ Ω as a tuple (φ̇, θ̇, ψ̇) from the attitude trig tuple ``tr``."""
     sf, cf, st, ct = tr[0], tr[1], tr[2], tr[3]
-    a = (sf * q + cf * r) / ct
+    a = (sf * q + cf * r) * (1.0 / ct)  # the reciprocal is shared with the other users of cθ
     return (p + a * st, cf * q - sf * r, a)
 
 
@@ -104,8 +107,9 @@ def euler_rates_dot_drift(phi: float, theta: float, p: float, q: float, r: float
 def euler_rates_dot_drift_t(tr, p: float, q: float, r: float):
     """:func:`euler_rates_dot_drift` from the attitude trig tuple ``tr``."""
     sf, cf, st, ct = tr[0], tr[1], tr[2], tr[3]
-    tt = st / ct
-    sec2 = 1.0 / (ct * ct)
+    sec = 1.0 / ct
+    tt = st * sec
+    sec2 = sec * sec
     a = sf * q + cf * r  # appears in every row
     b = cf * q - sf * r  # d a / d φ
     fd = p + a * tt
@@ -113,7 +117,7 @@ def euler_rates_dot_drift_t(tr, p: float, q: float, r: float):
     return (
         fd * b * tt + td * a * sec2,
         -fd * a,
-        fd * b / ct + td * a * st * sec2,
+        fd * b * sec + td * a * st * sec2,
     )
 
 

@@ -60,10 +60,12 @@ def wrench_from_squared_speeds_scalar(w0: float, w1: float, w2: float, w3: float
 def squared_speeds_from_wrench_scalar(u0: float, u1: float, u2: float, u3: float, veh):
     """Exact inverse of :func:`wrench_from_squared_speeds_scalar` (may give ω² < 0)."""
     kt, kq, arm = veh[V_KT], veh[V_KQ], veh[V_ARM]
-    a = u0 / (4.0 * kt)
-    b = u1 / (2.0 * arm * kt)
-    c = u2 / (2.0 * arm * kt)
-    d = u3 / (4.0 * kq)
+    # reciprocals of parameters only: off the critical path of the closed loop
+    ikt, ikl, ikq = 1.0 / (4.0 * kt), 1.0 / (2.0 * arm * kt), 1.0 / (4.0 * kq)
+    a = u0 * ikt
+    b = u1 * ikl
+    c = u2 * ikl
+    d = u3 * ikq
     return a - b + d, a + c - d, a + b + d, a - c - d
 
 

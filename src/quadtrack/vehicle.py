@@ -148,7 +148,7 @@ def thrust_acceleration(model: int, phi: float, theta: float, psi: float, thrust
 def thrust_acceleration_t(model: int, tr, thrust: float, mass: float):
     """:func:`thrust_acceleration` from the attitude trig tuple (sφ, cφ, sθ, cθ, sψ, cψ)."""
     sf, cf, st, ct, sp, cp = tr
-    a = thrust / mass
+    a = thrust * (1.0 / mass)
     if model == PLANT_EQ9:
         return (a * st, -a * ct * sf, -a * ct * cf)
     return (-a * (cp * st * cf + sp * sf), -a * (sp * st * cf - cp * sf), -a * ct * cf)
@@ -158,10 +158,12 @@ def thrust_acceleration_t(model: int, tr, thrust: float, mass: float):
 def rigid_body_rotation(p: float, q: float, r: float, L: float, M: float, N: float, veh):
     """Ω̇ from J Ω̇ + Ω × JΩ = M_b (eq 2), J = diag(Jxx, Jyy, Jzz)."""
     jx, jy, jz = veh[V_JXX], veh[V_JYY], veh[V_JZZ]
+    # multiply by 1/J: the reciprocals depend on parameters only, so they are computed
+    # off the critical path (a division at the end of the chain is not)
     return (
-        (L - (jz - jy) * q * r) / jx,
-        (M - (jx - jz) * p * r) / jy,
-        (N - (jy - jx) * p * q) / jz,
+        (L - (jz - jy) * q * r) * (1.0 / jx),
+        (M - (jx - jz) * p * r) * (1.0 / jy),
+        (N - (jy - jx) * p * q) * (1.0 / jz),
     )
 
 
@@ -183,8 +185,9 @@ def plant_derivative_t(model: int, x, tr, wrench, veh, dx) -> None:
     dx[0] = x[IVX]
     dx[1] = x[IVY]
     dx[2] = x[IVZ]
-    dx[3] = ax + veh[V_FEXT] / m
-    dx[4] = ay + veh[V_FEXT + 1] / m
-    dx[5] = az + veh[V_G] + veh[V_FEXT + 2] / m
+    im = 1.0 / m
+    dx[3] = ax + veh[V_FEXT] * im
+    dx[4] = ay + veh[V_FEXT + 1] * im
+    dx[5] = az + veh[V_G] + veh[V_FEXT + 2] * im
     dx[6], dx[7], dx[8] = euler_rates_t(tr, p, q, r)
     dx[9], dx[10], dx[11] = rigid_body_rotation(p, q, r, wrench[1], wrench[2], wrench[3], veh)

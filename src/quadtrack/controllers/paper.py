@@ -214,8 +214,7 @@ def paper_output_t(y, tr, xc, ref, C, O, u):
     """:func:`paper_output` with the attitude trig tuple ``tr`` of y[5:8] given (the
     closed loop takes the sines once for controller and plant)."""
     z1, gam, dgam, ddgam = _altitude(y, xc, ref, C, O)
-    cc = tr[1] * tr[3]  # cφ cθ
-    u[0] = C[V_M] * gam / cc  # eq (11)
+    u[0] = C[V_M] * gam * (1.0 / tr[1]) * (1.0 / tr[3])  # eq (11), T_T = m γ+ /(cφ cθ)
     ff4 = 1.0 if O[O_FF] else 0.0
     g11, g12, g13 = C[G_G11], C[G_G12], C[G_G13]
     dxc = estimator_derivative(z1, xc[0], xc[1], xc[2], gam, ff4 * ref[2, 4], g11, g12, g13)

@@ -35,21 +35,23 @@ def design_N_jacobian(design: int, tr, fd: float, td: float, pd: float):
     (N1, N2, J00, J01, J02, J10, J11, J12, q1, q2).
     """
     sf, cf, st, ct, sp, cp = tr
-    tf, tt = sf / cf, st / ct
-    secf2, sect2 = 1.0 / (cf * cf), 1.0 / (ct * ct)
+    # two reciprocals, then products only: divisions are slow and sit on the critical
+    # path of every RK4 stage (the compiler shares 1/cθ with the other kinematics)
+    secf, sect = 1.0 / cf, 1.0 / ct
+    tf, tt = sf * secf, st * sect
+    secf2, sect2 = secf * secf, sect * sect
     if design == DESIGN_EQ9:
         # N = [tθ/cφ, −tφ]
-        n1, n2 = tt / cf, -tf
-        j00, j01, j02 = tt * sf * secf2, sect2 / cf, 0.0
+        n1, n2 = tt * secf, -tf
+        j00, j01, j02 = tt * sf * secf2, sect2 * secf, 0.0
         j10, j11, j12 = -secf2, 0.0, 0.0
-        h_ff = tt * (1.0 + sf * sf) / (cf * cf * cf)
+        h_ff = tt * (1.0 + sf * sf) * secf2 * secf
         h_ft = sf * secf2 * sect2
-        h_tt = 2.0 * tt * sect2 / cf
+        h_tt = 2.0 * tt * sect2 * secf
         q1 = h_ff * fd * fd + 2.0 * h_ft * fd * td + h_tt * td * td
         q2 = -2.0 * tf * secf2 * fd * fd
         return n1, n2, j00, j01, j02, j10, j11, j12, q1, q2
     # rigid body: N = −R_z(ψ) v, v = [tθ, −tφ secθ]
-    sect = 1.0 / ct
     v1, v2 = tt, -tf * sect
     v1_t, v1_tt = sect2, 2.0 * sect2 * tt
     v2_f, v2_t = -secf2 * sect, -tf * sect * tt
@@ -86,14 +88,15 @@ def design_terms_t(design: int, tr, p: float, q: float, r: float):
     fd, td, pd = euler_rates_t(tr, p, q, r)
     n1, n2, j00, j01, j02, j10, j11, j12, q1, q2 = design_N_jacobian(design, tr, fd, td, pd)
     sf, cf, st, ct = tr[0], tr[1], tr[2], tr[3]
-    tt = st / ct
+    sect = 1.0 / ct
+    tt = st * sect
     # M = J W⁻¹, W⁻¹ = [[1, sφtθ, cφtθ], [0, cφ, −sφ], [0, sφ/cθ, cφ/cθ]]
     m00 = j00
-    m01 = j00 * sf * tt + j01 * cf + j02 * sf / ct
-    m02 = j00 * cf * tt - j01 * sf + j02 * cf / ct
+    m01 = j00 * sf * tt + j01 * cf + j02 * sf * sect
+    m02 = j00 * cf * tt - j01 * sf + j02 * cf * sect
     m10 = j10
-    m11 = j10 * sf * tt + j11 * cf + j12 * sf / ct
-    m12 = j10 * cf * tt - j11 * sf + j12 * cf / ct
+    m11 = j10 * sf * tt + j11 * cf + j12 * sf * sect
+    m12 = j10 * cf * tt - j11 * sf + j12 * cf * sect
     w1, w2, w3 = euler_rates_dot_drift_t(tr, p, q, r)
     md1 = q1 + j00 * w1 + j01 * w2 + j02 * w3
     md2 = q2 + j10 * w1 + j11 * w2 + j12 * w3
@@ -133,20 +136,23 @@ def planar_torques(design: int, yaw_mode: int, y, tr, ref, gam: float, gdot: flo
           - gddot * n1 - 2.0 * gdot * mo1)
     v2 = (-Kp * x1[1] - Kd * x2[1] - Ka * x3[1] - Kj * x4[1] + ff4 * ref[1, 4]
           - gddot * n2 - 2.0 * gdot * mo2)
-    b1 = v1 / gam - md1
-    b2 = v2 / gam - md2
+    igam = 1.0 / gam  # γ+ is known early (altitude law): off the critical path
+    b1 = v1 * igam - md1
+    b2 = v2 * igam - md2
     if yaw_mode == YAW_EXACT:
         # ψ̈ = w3 + (sφ τq + cφ τr)/cθ; solve [[M̄, m̄], [0, sφ/cθ, cφ/cθ]] τ = [b; vψ − w3]
         sf, cf, ct = tr[0], tr[1], tr[3]
         _, _, pd = euler_rates_t(tr, p, q, r)
         _, _, w3 = euler_rates_dot_drift_t(tr, p, q, r)
         vpsi = ref[3, 2] - kdp * (pd - ref[3, 1]) - kpp * wrap_angle(psi - ref[3, 0])
-        return solve3(m00, m01, m02, m10, m11, m12, 0.0, sf / ct, cf / ct, b1, b2, vpsi - w3)
+        sect = 1.0 / ct
+        return solve3(m00, m01, m02, m10, m11, m12, 0.0, sf * sect, cf * sect, b1, b2,
+                      vpsi - w3)
     t_r = yaw_torque(yaw_mode, psi, r, ref[3, 0], kpp, kdp)
-    det = m00 * m11 - m01 * m10
+    idet = 1.0 / (m00 * m11 - m01 * m10)
     c1 = b1 - m02 * t_r
     c2 = b2 - m12 * t_r
-    return (m11 * c1 - m01 * c2) / det, (m00 * c2 - m10 * c1) / det, t_r
+    return (m11 * c1 - m01 * c2) * idet, (m00 * c2 - m10 * c1) * idet, t_r
 
 
 @kernel

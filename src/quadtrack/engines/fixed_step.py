@@ -56,13 +56,14 @@ _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 @kernel(inline=False, _nrt=False)
 def rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, ref_next,
-             ref_ready, u_cmd, omega, u_act, K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a,
+             ref_ready, u_cmd, omega, u_act, K, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a,
              xn) -> None:
     """One classical RK4 step of ``h`` from (t, x) into ``xn`` (continuous or ZOH).
 
     The sample buffers (ref, u_cmd, omega, u_act) hold the controller's values at
-    (t, x) afterwards (the logged sample); K (4, n) holds the stage derivatives k1..k4,
-    kd, xs and s_* are scratch; x_tick, ref_tick the held measurement and reference (ZOH).
+    (t, x) afterwards (the logged sample); K (4, n) holds the stage derivatives k1..k4
+    (each stage writes its row directly), xs and s_* are scratch; x_tick, ref_tick the
+    held measurement and reference (ZOH).
     Continuous control evaluates the reference of the last stage at ``t_next`` (= t + h,
     as the time loop computes it) into ``ref_next``; the next step passes ``ref_ready``
     and starts from it instead of evaluating the reference at the same time again.
@@ -72,6 +73,7 @@ def rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, re
     n = x.shape[0]
     for stage in range(4):
         a = h * _RK4_C[stage]
+        kd = K[stage]  # a view: free here, the step is compiled without reference counting
         for j in range(n):
             xs[j] = x[j] + (a * K[stage - 1, j] if stage > 0 else 0.0)
         if not hold or (stage == 0 and tick):
@@ -98,24 +100,30 @@ def rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, re
                         ref_tick[a_, k] = ref[a_, k]
         if hold:
             held_loop_eval(xs, x_tick, ref_tick, u_cmd, u_act, plant_model, P, C, O, kd)
-        for j in range(n):  # kd, not a view K[stage]: no reference counting in the loop
-            K[stage, j] = kd[j]
     for j in range(n):
         xn[j] = x[j] + h / 6.0 * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])
 
 
 @kernel
-def _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP, ref_log,
-            t_final, acc, peaks) -> None:
-    """One logged sample: store it (``store``) and/or stream it into acc/peaks (``stats``)."""
-    if store:
+def _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP, ref,
+            ref_ready, ref_log, t_final, acc, peaks) -> None:
+    """One logged sample: store it (``store``) and/or stream it into acc/peaks (``stats``).
+
+    ``ref_ready``: ``ref`` holds the reference at t (continuous control); else it is
+    evaluated into ``ref_log``."""
+    if store:  # element-wise: slice assignment would create (reference-counted) views
         T[ilog] = t
-        X[ilog, :] = x
-        U[ilog, :] = u_act
-        UC[ilog, :] = u_cmd
-        W[ilog, :] = omega
+        for j in range(x.shape[0]):
+            X[ilog, j] = x[j]
+        for j in range(4):
+            U[ilog, j] = u_act[j]
+            UC[ilog, j] = u_cmd[j]
+            W[ilog, j] = omega[j]
     if stats:
-        reference_eval(ref_kind, RP, t, ref_log)
+        if ref_ready:  # continuous control: ref(t) is already in the sample buffer
+            ref_log = ref
+        else:
+            reference_eval(ref_kind, RP, t, ref_log)
         e0, e1, e2, e3 = error_sample(x, ref_log)
         accumulate(acc, t, e0, e1, e2, e3, t_final)
         peaks[PK_THRUST_MAX] = max(peaks[PK_THRUST_MAX], u_act[0])
@@ -145,11 +153,10 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     # happens to put them (measured: 28 vs 45 ms for the same run, from 4K aliasing).
     npp, ncc = P.shape[0], C.shape[0]
     nrp = RP.shape[0] if RP.shape[0] <= 512 else 0
-    Wk = np.zeros(9 * n + 100 + 24 + npp + ncc + nrp)
-    x, xn, kd, xs, x_tick = (Wk[0:n], Wk[n:2 * n], Wk[2 * n:3 * n], Wk[3 * n:4 * n],
-                             Wk[4 * n:5 * n])
-    K = Wk[5 * n:9 * n].reshape((4, n))
-    o = 9 * n
+    Wk = np.zeros(8 * n + 100 + 24 + npp + ncc + nrp)
+    x, xn, xs, x_tick = Wk[0:n], Wk[n:2 * n], Wk[2 * n:3 * n], Wk[3 * n:4 * n]
+    K = Wk[4 * n:8 * n].reshape((4, n))
+    o = 8 * n
     ref, s_ref = Wk[o:o + 20].reshape((4, 5)), Wk[o + 20:o + 40].reshape((4, 5))
     ref_tick, ref_log = Wk[o + 40:o + 60].reshape((4, 5)), Wk[o + 60:o + 80].reshape((4, 5))
     ref_next = Wk[o + 80:o + 100].reshape((4, 5))
@@ -183,26 +190,26 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
         if final:
             # the last sample: one more step fills the buffers at (t, x); xn is discarded
             rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref,
-                     ref_next, ref_ready, u_cmd, omega, u_act, K, kd, xs, x_tick, ref_tick, s_ref,
+                     ref_next, ref_ready, u_cmd, omega, u_act, K, xs, x_tick, ref_tick, s_ref,
                      s_u, s_w, s_a, xn)
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
-                    ref_log, t_final, acc, peaks)
+                    ref, not hold, ref_log, t_final, acc, peaks)
             ilog += 1
             break
         rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, ref_next,
-                 ref_ready, u_cmd, omega, u_act, K, kd, xs, x_tick, ref_tick, s_ref, s_u, s_w,
+                 ref_ready, u_cmd, omega, u_act, K, xs, x_tick, ref_tick, s_ref, s_u, s_w,
                  s_a, xn)
         logged = i % log_every == 0
         if logged:
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
-                    ref_log, t_final, acc, peaks)
+                    ref, not hold, ref_log, t_final, acc, peaks)
             ilog += 1
         st = domain_status(xn, tilt_limit)
         if st == STATUS_NONFINITE:
             # keep everything up to the last finite state
             if not logged:
                 _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind,
-                        RP, ref_log, t_final, acc, peaks)
+                        RP, ref, not hold, ref_log, t_final, acc, peaks)
                 ilog += 1
             return ilog, st, t
         status = st
