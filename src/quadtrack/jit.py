@@ -5,7 +5,7 @@ disk (see :mod:`quadtrack._cache`), inlined into its caller so the hot path comp
 one function without reference counting, and with the fast-math flags that only
 contract (FMA), use reciprocals, ignore the sign of zero and allow approximate library
 functions. Not set: ``reassoc`` (re-association would undo compensated arithmetic such
-as the argument reduction of :func:`quadtrack.trig.sincos`) and ``nnan``/``ninf`` (the
+as the argument reduction of :func:`quadtrack.mathfn.sincos`) and ``nnan``/``ninf`` (the
 engines' domain check must see non-finite values exactly).
 Measured effect of the flags on the paper's run: see benchmarks/README.md."""
 

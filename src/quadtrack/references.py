@@ -23,7 +23,7 @@ import numpy as np
 
 from .jit import kernel
 from .layout import NREF_ORDER, NREF_OUT
-from .trig import sincos
+from .mathfn import sincos
 from .validation import ConfigError, require_finite, require_positive, require_vector
 
 REF_HARMONIC = 0

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .jit import kernel
-from .trig import sincos
+from .mathfn import sincos
 
 
 @kernel

@@ -1,17 +1,19 @@
-"""sin and cos of one angle together, compiled inline (no libm call).
+"""Elementary functions of the compiled hot path, inlined (no libm call).
 
-The closed loop takes the sines of the three Euler angles at every RK4 stage and of
-the reference's phases at every other stage; as libm calls they were the largest
-single cost of the compiled engine. :func:`sincos` reduces the angle by the nearest
-multiple k of π/2 (Cody–Waite: π/2 split into three parts of 33 significant bits,
-so k·part is exact for |k| < 2²⁰) and evaluates the Taylor series of sin and cos on
-|r| ≤ π/4 up to degree 17 and 16 (truncation < 3e-18) by Estrin's scheme. Accuracy: within 2.3e-16
-of libm for |x| < 1e5 (tests/test_trig.py); |x| ≥ 1e5 and non-finite x go to libm.
+Every RK4 stage takes the sines of the three Euler angles and, at every other stage,
+of the reference's phases. As libm calls they were the largest single cost of the
+compiled engine (a call also spills every live floating-point register).
+:func:`sincos` reduces x = kπ/2 + r, |r| ≤ π/4, exactly (Cody–Waite: π/2 split into
+three parts of 33 significant bits, so k·part is exact for |k| < 2²⁰) and evaluates
+the Taylor series of sin and cos to degree 17 and 16 (truncation < 3e-18) by Estrin's
+scheme. Within 2.3e-16 of libm for |x| < 1e5; larger |x| and non-finite x go to libm.
 
 It is inlined with the project's fast-math flags, which exclude ``reassoc`` for this
 reason: re-association would fold the three parts of π/2 back into one and the
-reduction error would grow to 4e-17·|x| (measured).
-"""
+reduction error would grow to 4e-17·|x| (measured). Tests: tests/test_mathfn.py.
+
+(An inline tanh for γ+ was tried the same way: within 3 ulp of libm, but no faster —
+its latency, not the call, is what costs.)"""
 
 from __future__ import annotations
 
@@ -62,3 +64,4 @@ def sincos(x: float) -> tuple[float, float]:
     if q == 2:
         return -s, -c
     return -c, s
+
