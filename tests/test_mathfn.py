@@ -1,4 +1,4 @@
-"""The inline sin/cos of :mod:`quadtrack.trig` against libm, as the engines compile it."""
+"""The inline sin/cos of :mod:`quadtrack.mathfn` against libm, as the engines compile it."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from quadtrack.jit import kernel
-from quadtrack.rotations import attitude_trig
 from quadtrack.mathfn import PIO2_1, PIO2_2, PIO2_3, REDUCTION_LIMIT, sincos
+from quadtrack.rotations import attitude_trig
 
 
 @kernel(inline=False)
