@@ -54,23 +54,56 @@ PEAK_NAMES = ("thrust_max", "thrust_min", "L_abs_max", "M_abs_max", "N_abs_max",
 _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
+@kernel
+def workspace_size(n: int, npp: int, ncc: int, nrp: int) -> int:
+    """Length of the RK4 workspace (see :func:`workspace_views`)."""
+    return 8 * n + 124 + npp + ncc + nrp
+
+
+@kernel
+def workspace_views(Wk, K, Rb, n, npp, ncc, nrp, RP):
+    """The named buffers of the one contiguous RK4 workspace, as views.
+
+    (x, xn, xs, x_tick, K (4, n), ref, s_ref, ref_tick, ref_log, ref_next (4, 5 each),
+    u_cmd, omega, u_act, s_u, s_w, s_a (4 each), P, C copies, RP copy, or ``RP`` itself
+    when nrp = 0). K and Rb (5, 4, 5) are the 2-D and 3-D views of their parts of Wk,
+    made once per run (a reshape is a helper call: made per step it cost 3 ms a run). One
+    contiguous block fixes the buffers' relative placement, so a run's speed does not
+    depend on where the allocator puts them (measured before: 28 vs 45 ms for the same
+    run, from 4K aliasing).
+    """
+    x, xn, xs, x_tick = Wk[0:n], Wk[n:2 * n], Wk[2 * n:3 * n], Wk[3 * n:4 * n]
+    ref, s_ref, ref_tick, ref_log, ref_next = Rb[0], Rb[1], Rb[2], Rb[3], Rb[4]
+    o = 8 * n + 100
+    u_cmd, omega, u_act = Wk[o:o + 4], Wk[o + 4:o + 8], Wk[o + 8:o + 12]
+    s_u, s_w, s_a = Wk[o + 12:o + 16], Wk[o + 16:o + 20], Wk[o + 20:o + 24]
+    o += 24
+    Pw, Cw = Wk[o:o + npp], Wk[o + npp:o + npp + ncc]
+    o += npp + ncc
+    RPw = Wk[o:o + nrp] if nrp > 0 else RP
+    return (x, xn, xs, x_tick, K, ref, s_ref, ref_tick, ref_log, ref_next, u_cmd, omega, u_act,
+            s_u, s_w, s_a, Pw, Cw, RPw)
+
+
 @kernel(inline=False, _nrt=False)
-def rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, ref_next,
-             ref_ready, u_cmd, omega, u_act, K, xs, x_tick, ref_tick, s_ref, s_u, s_w, s_a,
-             xn) -> None:
+def rk4_step(t, h, t_next, Wk, K, Rb, n, npp, ncc, nrp, RP, hold, tick, ref_ready,
+             plant_model, O, ref_kind) -> None:
     """One classical RK4 step of ``h`` from (t, x) into ``xn`` (continuous or ZOH).
 
-    The sample buffers (ref, u_cmd, omega, u_act) hold the controller's values at
-    (t, x) afterwards (the logged sample); K (4, n) holds the stage derivatives k1..k4
-    (each stage writes its row directly), xs and s_* are scratch; x_tick, ref_tick the
-    held measurement and reference (ZOH).
+    All buffers live in the workspace ``Wk`` (:func:`workspace_views`; RP is the
+    reference's own array when nrp = 0); passing it whole keeps the call cheap (numba
+    passes every array as its seven-field struct). The sample buffers (ref, u_cmd, omega,
+    u_act) hold the controller's values at (t, x) afterwards (the logged sample); K (4, n)
+    holds the stage derivatives k1..k4 (each stage writes its row directly), xs and s_*
+    are scratch; x_tick, ref_tick the held measurement and reference (ZOH).
     Continuous control evaluates the reference of the last stage at ``t_next`` (= t + h,
     as the time loop computes it) into ``ref_next``; the next step passes ``ref_ready``
     and starts from it instead of evaluating the reference at the same time again.
     The stages run in one loop so each closed-loop function has a single call site
     (it is inlined once: compile time stays small and no array views leave the step).
     """
-    n = x.shape[0]
+    (x, xn, xs, x_tick, K, ref, s_ref, ref_tick, _, ref_next, u_cmd, omega, u_act, s_u, s_w,
+     s_a, P, C, RP) = workspace_views(Wk, K, Rb, n, npp, ncc, nrp, RP)
     for stage in range(4):
         a = h * _RK4_C[stage]
         kd = K[stage]  # a view: free here, the step is compiled without reference counting
@@ -147,26 +180,13 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     the others to -inf or 0; tilt in rad). Returns (number logged, status, t_end).
     """
     n = x0.shape[0]
-    # One contiguous workspace (< 4 KiB for the built-in kernels) for every buffer the hot
-    # loop stores to and for copies of the small parameter arrays it reads: their relative
-    # placement is then fixed, and a run's speed no longer depends on where the allocator
-    # happens to put them (measured: 28 vs 45 ms for the same run, from 4K aliasing).
     npp, ncc = P.shape[0], C.shape[0]
-    nrp = RP.shape[0] if RP.shape[0] <= 512 else 0
-    Wk = np.zeros(8 * n + 100 + 24 + npp + ncc + nrp)
-    x, xn, xs, x_tick = Wk[0:n], Wk[n:2 * n], Wk[2 * n:3 * n], Wk[3 * n:4 * n]
+    nrp = RP.shape[0] if RP.shape[0] <= 512 else 0  # large (tabulated) references stay put
+    Wk = np.zeros(workspace_size(n, npp, ncc, nrp))
     K = Wk[4 * n:8 * n].reshape((4, n))
-    o = 8 * n
-    ref, s_ref = Wk[o:o + 20].reshape((4, 5)), Wk[o + 20:o + 40].reshape((4, 5))
-    ref_tick, ref_log = Wk[o + 40:o + 60].reshape((4, 5)), Wk[o + 60:o + 80].reshape((4, 5))
-    ref_next = Wk[o + 80:o + 100].reshape((4, 5))
-    o += 100
-    u_cmd, omega, u_act = Wk[o:o + 4], Wk[o + 4:o + 8], Wk[o + 8:o + 12]
-    s_u, s_w, s_a = Wk[o + 12:o + 16], Wk[o + 16:o + 20], Wk[o + 20:o + 24]
-    o += 24
-    Pw, Cw = Wk[o:o + npp], Wk[o + npp:o + npp + ncc]
-    o += npp + ncc
-    RPw = Wk[o:o + nrp] if nrp > 0 else RP
+    Rb = Wk[8 * n:8 * n + 100].reshape((5, 4, 5))
+    (x, xn, _, _, _, ref, _, _, ref_log, _, u_cmd, omega, u_act, _, _, _, Pw, Cw,
+     RPw) = workspace_views(Wk, K, Rb, n, npp, ncc, nrp, RP)
     for j in range(n):
         x[j] = x0[j]
     for j in range(npp):
@@ -175,7 +195,6 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
         Cw[j] = C[j]
     for j in range(nrp):
         RPw[j] = RP[j]
-    P, C, RP = Pw, Cw, RPw
     hold = hold_steps > 0
     status = domain_status(x, tilt_limit)
     ilog = 0
@@ -189,16 +208,14 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
         final = status != STATUS_OK or i == nsteps
         if final:
             # the last sample: one more step fills the buffers at (t, x); xn is discarded
-            rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref,
-                     ref_next, ref_ready, u_cmd, omega, u_act, K, xs, x_tick, ref_tick, s_ref,
-                     s_u, s_w, s_a, xn)
+            rk4_step(t, h, t_next, Wk, K, Rb, n, npp, ncc, nrp, RP, hold, tick, ref_ready,
+                     plant_model, O, ref_kind)
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
                     ref, not hold, ref_log, t_final, acc, peaks)
             ilog += 1
             break
-        rk4_step(t, h, t_next, x, hold, tick, plant_model, P, C, O, ref_kind, RP, ref, ref_next,
-                 ref_ready, u_cmd, omega, u_act, K, xs, x_tick, ref_tick, s_ref, s_u, s_w,
-                 s_a, xn)
+        rk4_step(t, h, t_next, Wk, K, Rb, n, npp, ncc, nrp, RP, hold, tick, ref_ready,
+                 plant_model, O, ref_kind)
         logged = i % log_every == 0
         if logged:
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
@@ -213,7 +230,8 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
                 ilog += 1
             return ilog, st, t
         status = st
-        x, xn = xn, x
+        for j in range(n):  # accept the step (rk4_step always reads x and writes xn)
+            x[j] = xn[j]
         i += 1
     return ilog, status, t0 + i * dt
 
