@@ -6,7 +6,8 @@ benchmarks/results.json``). Prints a table and writes JSON with machine info.
 Measured:
 
 * the paper's experiment (scenarios/paper.toml: 40 s, RK4 at 1 kHz), wall time and
-  real-time factor after warm-up (median of repeats), controller at every RK4 stage
+  real-time factor after warm-up (median, best and spread of repeats spread over
+  rounds), controller at every RK4 stage
   and with a 1 kHz zero-order hold, on the compiled engine and on the adaptive
   solve_ivp reference engine, and their ratio;
 * first-call time (compile or cache load) in a fresh subprocess with a cold numba
@@ -23,6 +24,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
+import math
 import os
 import platform
 import statistics
@@ -109,35 +111,60 @@ def _machine() -> dict:
             "loadavg_at_start": os.getloadavg()}
 
 
-def _median_time(fn, repeats: int) -> tuple[float, list[float]]:
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), ts
+def _stats(ts: list[float]) -> dict:
+    """Median, best, 90th percentile and the share of repeats within 10 % of the best.
+
+    The VM's speed varies with its host (the same run takes 1.0× or 1.5-1.9× its best
+    time for seconds at a time), so the spread is reported with the median."""
+    ts = sorted(ts)
+    if not ts:
+        return {"median_s": math.nan, "best_s": math.nan, "p90_s": math.nan,
+                "within_10pct_of_best": math.nan, "all_s": []}
+    best = ts[0]
+    return {"median_s": statistics.median(ts), "best_s": best,
+            "p90_s": ts[min(len(ts) - 1, int(0.9 * len(ts)))],
+            "within_10pct_of_best": sum(t <= 1.1 * best for t in ts) / len(ts), "all_s": ts}
 
 
-def bench_paper(repeats: int, adaptive_repeats: int, adaptive_zoh_repeats: int) -> dict:
-    """Paper experiment on both engines, continuous control and 1 kHz ZOH."""
+def bench_paper(rounds: int, repeats: int, adaptive_zoh_repeats: int) -> dict:
+    """Paper experiment on both engines, continuous control and 1 kHz ZOH.
+
+    ``rounds`` rounds, each: ``repeats`` compiled runs of each mode and one adaptive
+    continuous run, so the samples spread over the whole measurement (tens of seconds)
+    instead of one burst."""
     from quadtrack.config import load_scenario
     from quadtrack.engines import run_adaptive, run_rk4
 
     sc = load_scenario(PAPER)
-    zoh = sc.with_(control="zoh", control_rate=1000.0)
+    modes = {"continuous": sc, "zoh_1kHz": sc.with_(control="zoh", control_rate=1000.0)}
+    rk4_t: dict[str, list[float]] = {k: [] for k in modes}
+    ad_t: dict[str, list[float]] = {k: [] for k in modes}
+    for s in modes.values():  # warm-up (load the compiled code)
+        run_rk4(s)
+        run_adaptive(s.with_(duration=0.05))
+
+    def timed(fn, s) -> float:
+        t0 = time.perf_counter()
+        fn(s)
+        return time.perf_counter() - t0
+
+    for _ in range(rounds):
+        for label, s in modes.items():
+            rk4_t[label] += [timed(run_rk4, s) for _ in range(repeats)]
+        ad_t["continuous"].append(timed(run_adaptive, modes["continuous"]))
+    ad_t["zoh_1kHz"] = [timed(run_adaptive, modes["zoh_1kHz"])
+                        for _ in range(adaptive_zoh_repeats)]
     out = {}
-    for label, s in (("continuous", sc), ("zoh_1kHz", zoh)):
-        run_rk4(s)  # warm-up
-        med, ts = _median_time(lambda s=s: run_rk4(s), repeats)
-        reps = adaptive_repeats if label == "continuous" else adaptive_zoh_repeats
-        run_adaptive(s.with_(duration=0.05))  # warm-up
-        amed, ats = _median_time(lambda s=s: run_adaptive(s), reps)
-        out[label] = {"duration_s": s.duration, "rk4_wall_s": med, "rk4_best_s": min(ts),
-                      "rk4_all_s": ts,
-                      "rk4_realtime_factor": s.duration / med,
-                      "adaptive_wall_s": amed, "adaptive_all_s": ats,
-                      "adaptive_realtime_factor": s.duration / amed,
-                      "adaptive_over_rk4": amed / med}
+    for label, s in modes.items():
+        r, a = _stats(rk4_t[label]), _stats(ad_t[label])
+        out[label] = {"duration_s": s.duration, "rk4": r, "adaptive": a,
+                      "rk4_wall_s": r["median_s"], "rk4_best_s": r["best_s"],
+                      "rk4_realtime_factor": s.duration / r["median_s"],
+                      "rk4_realtime_factor_best": s.duration / r["best_s"],
+                      "adaptive_wall_s": a["median_s"],
+                      "adaptive_realtime_factor": s.duration / a["median_s"],
+                      "adaptive_over_rk4": a["median_s"] / r["median_s"],
+                      "adaptive_over_rk4_best": a["best_s"] / r["best_s"]}
     return out
 
 
@@ -168,10 +195,12 @@ def bench_batch(sizes: Sequence[int]) -> list[dict]:
 def _fmt(results: dict) -> str:
     lines = []
     for label, r in results["paper"].items():
-        lines.append(f"paper {label:11s} rk4 {1e3 * r['rk4_wall_s']:8.1f} ms "
-                     f"(best {1e3 * r['rk4_best_s']:.1f} ms; "
-                     f"{r['rk4_realtime_factor']:7.0f}x RT)   adaptive "
-                     f"{1e3 * r['adaptive_wall_s']:8.1f} ms ({r['adaptive_realtime_factor']:6.0f}x"
+        k = r["rk4"]
+        lines.append(f"paper {label:11s} rk4 {1e3 * k['median_s']:6.1f} ms median, "
+                     f"{1e3 * k['best_s']:.1f} best, {1e3 * k['p90_s']:.1f} p90 "
+                     f"({100 * k['within_10pct_of_best']:.0f} % within 10 % of best; "
+                     f"{r['rk4_realtime_factor']:.0f}x RT)   adaptive "
+                     f"{1e3 * r['adaptive_wall_s']:8.1f} ms ({r['adaptive_realtime_factor']:5.0f}x"
                      f" RT)   adaptive/rk4 {r['adaptive_over_rk4']:6.1f}")
     c = results.get("compile")
     if c:
@@ -189,8 +218,9 @@ def _fmt(results: dict) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
-    ap.add_argument("--repeats", type=int, default=21, help="repeats of the compiled runs")
-    ap.add_argument("--adaptive-repeats", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=7,
+                    help="rounds (each: the compiled runs, then one adaptive run)")
+    ap.add_argument("--repeats", type=int, default=9, help="compiled runs per mode per round")
     ap.add_argument("--adaptive-zoh-repeats", type=int, default=1,
                     help="the adaptive ZOH run is one solve_ivp per control period (slow)")
     ap.add_argument("--batch-sizes", type=int, nargs="*", default=[1000, 10000])
@@ -198,7 +228,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
     results: dict = {"machine": _machine()}
-    results["paper"] = bench_paper(args.repeats, args.adaptive_repeats, args.adaptive_zoh_repeats)
+    results["paper"] = bench_paper(args.rounds, args.repeats, args.adaptive_zoh_repeats)
     print(_fmt(results), flush=True)
     if not args.skip_compile:
         results["compile"] = bench_compile()
