@@ -41,7 +41,7 @@ from ..analysis import AXES, NACC, summarize
 from ..jit import kernel
 from ..layout import NVEH, NX, STATUS_NAMES
 from ..results import SimulationResult
-from .fixed_step import NPEAK, PEAK_NAMES, PK_THRUST_MIN, PK_TILT, rk4_loop
+from .fixed_step import NPEAK, PEAK_NAMES, PK_THRUST_MIN, PK_TILT, new_workspace, rk4_loop
 
 METRIC_KEYS = ("rms", "peak", "last_quarter_max", "last_10s_max")
 #: Metric columns of a batch table, in order.
@@ -60,18 +60,19 @@ def batch_kernel(X0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     acc (N, 4, NACC), peaks (N, NPEAK) (initialised here).
     """
     n = X0.shape[0]
-    dummy1 = np.zeros(1)
-    dummy2 = np.zeros((1, 1))
+    no_t = np.zeros(0)  # empty series: summaries only
+    no_x = np.zeros((0, 1))
     for r in prange(n):
         acc[r, :, :] = 0.0
         for k in range(NPEAK):
             peaks[r, k] = 0.0
         peaks[r, 0] = -np.inf
         peaks[r, PK_THRUST_MIN] = np.inf
+        Wk, K, Rb = new_workspace(X0[r], P[r], C[r], RP[r])
         _, st, te = rk4_loop(X0[r], 0.0, dt[r], nsteps[r], hold_steps[r], log_every[r],
                              plant_model[r], P[r], C[r], O[r], ref_kind[r], RP[r],
-                             (tilt[r, 0], tilt[r, 1]), False, dummy1, dummy2, dummy2, dummy2,
-                             dummy2, True, t_final[r], acc[r], peaks[r])
+                             (tilt[r, 0], tilt[r, 1]), no_t, no_x, no_x, no_x, no_x, t_final[r],
+                             acc[r], peaks[r], Wk, K, Rb)
         status[r] = st
         t_end[r] = te
 

@@ -12,8 +12,8 @@ Structure (one copy of each piece, shared by the single-run and the batch engine
   (t, x); in ZOH mode it takes the control tick. The four stages run in one loop, so
   the closed-loop functions have one call site each and are inlined once.
 * :func:`rk4_loop` — the time loop with the domain check, early stop and logging
-  policy; it either stores the logged samples (``store``) or streams them into the
-  metrics accumulator of :mod:`quadtrack.analysis` (``stats``), or both.
+  policy; it stores the logged samples, streams them into the metrics accumulator of
+  :mod:`quadtrack.analysis`, or both (whichever outputs are not empty).
 * :func:`rk4_run` — the single-run entry point (logged series), and
   :mod:`quadtrack.engines.batch` — many runs in parallel (summaries only); both
   call :func:`rk4_loop`.
@@ -55,9 +55,19 @@ _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
 @kernel
-def workspace_size(n: int, npp: int, ncc: int, nrp: int) -> int:
-    """Length of the RK4 workspace (see :func:`workspace_views`)."""
-    return 8 * n + 124 + npp + ncc + nrp
+def workspace_dims(x0, P, C, RP):
+    """(n, npp, ncc, nrp): state, plant, controller and copied reference lengths (a
+    large, tabulated reference is read in place: nrp = 0)."""
+    return x0.shape[0], P.shape[0], C.shape[0], RP.shape[0] if RP.shape[0] <= 512 else 0
+
+
+@kernel(inline=False)
+def new_workspace(x0, P, C, RP):
+    """(Wk, K, Rb): a zeroed RK4 workspace for this run and its 2-D/3-D views
+    (see :func:`workspace_views`)."""
+    n, npp, ncc, nrp = workspace_dims(x0, P, C, RP)
+    Wk = np.zeros(8 * n + 124 + npp + ncc + nrp)
+    return Wk, Wk[4 * n:8 * n].reshape((4, n)), Wk[8 * n:8 * n + 100].reshape((5, 4, 5))
 
 
 @kernel
@@ -85,22 +95,21 @@ def workspace_views(Wk, K, Rb, n, npp, ncc, nrp, RP):
             s_u, s_w, s_a, Pw, Cw, RPw)
 
 
-@kernel(inline=False, _nrt=False)
+@kernel
 def rk4_step(t, h, t_next, Wk, K, Rb, n, npp, ncc, nrp, RP, hold, tick, ref_ready,
              plant_model, O, ref_kind) -> None:
     """One classical RK4 step of ``h`` from (t, x) into ``xn`` (continuous or ZOH).
 
     All buffers live in the workspace ``Wk`` (:func:`workspace_views`; RP is the
-    reference's own array when nrp = 0); passing it whole keeps the call cheap (numba
-    passes every array as its seven-field struct). The sample buffers (ref, u_cmd, omega,
-    u_act) hold the controller's values at (t, x) afterwards (the logged sample); K (4, n)
-    holds the stage derivatives k1..k4 (each stage writes its row directly), xs and s_*
-    are scratch; x_tick, ref_tick the held measurement and reference (ZOH).
-    Continuous control evaluates the reference of the last stage at ``t_next`` (= t + h,
-    as the time loop computes it) into ``ref_next``; the next step passes ``ref_ready``
-    and starts from it instead of evaluating the reference at the same time again.
-    The stages run in one loop so each closed-loop function has a single call site
-    (it is inlined once: compile time stays small and no array views leave the step).
+    reference's own array when nrp = 0). Inlined into :func:`rk4_loop` (one call site).
+    The sample buffers (ref, u_cmd, omega, u_act) hold the controller's values at (t, x)
+    afterwards (the logged sample); K (4, n) holds the stage derivatives k1..k4 (each
+    stage writes its row directly), xs and s_* are scratch; x_tick, ref_tick the held
+    measurement and reference (ZOH). Continuous control evaluates the reference of the
+    last stage at ``t_next`` (= t + h, as the time loop computes it) into ``ref_next``;
+    the next step passes ``ref_ready`` and starts from it instead of evaluating the
+    reference at the same time again. The stages run in one loop so each closed-loop
+    function has a single call site (it is inlined once: compile time stays small).
     """
     (x, xn, xs, x_tick, K, ref, s_ref, ref_tick, _, ref_next, u_cmd, omega, u_act, s_u, s_w,
      s_a, P, C, RP) = workspace_views(Wk, K, Rb, n, npp, ncc, nrp, RP)
@@ -167,26 +176,29 @@ def _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_k
         peaks[PK_TILT] = max(peaks[PK_TILT], abs(x[IPHI]), abs(x[ITHETA]))
 
 
-@kernel(inline=False)
+@kernel(inline=False, _nrt=False)
 def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, ref_kind, RP,
-             tilt_limit, store, T, X, U, UC, W, stats, t_final, acc, peaks):
+             tilt_limit, T, X, U, UC, W, t_final, acc, peaks, Wk, K, Rb):
     """The fixed-step time loop shared by :func:`rk4_run` and the batch engine.
 
     Logs every ``log_every`` steps and the last sample; stops early, keeping the data,
-    when the state leaves the domain (tilt or non-finite). ``store``: write the logged
-    samples into T (nlog,), X (nlog, n), U, UC, W (nlog, 4); ``stats``: stream them
-    into ``acc`` (4, NACC, see :func:`quadtrack.analysis.accumulate`, with ``t_final``
-    the requested duration) and ``peaks`` (NPEAK; initialise thrust_min to +inf,
-    the others to -inf or 0; tilt in rad). Returns (number logged, status, t_end).
+    when the state leaves the domain (tilt or non-finite). Writes the logged samples into
+    T (nlog,), X (nlog, n), U, UC, W (nlog, 4) unless T is empty; streams them into
+    ``acc`` (4, NACC; see :func:`quadtrack.analysis.accumulate`, with ``t_final`` the
+    requested duration) and ``peaks`` (NPEAK; initialise thrust_min to +inf, the others
+    to -inf or 0; tilt in rad) unless acc is empty. (Wk, K, Rb): a workspace from
+    :func:`new_workspace`. Returns (number logged, status, t_end).
+
+    Compiled without reference counting (the step, inlined, takes array views at every
+    stage; counted, they cost 40 % of the run) and allocation-free, so the caller
+    allocates the workspace.
     """
-    n = x0.shape[0]
-    npp, ncc = P.shape[0], C.shape[0]
-    nrp = RP.shape[0] if RP.shape[0] <= 512 else 0  # large (tabulated) references stay put
-    Wk = np.zeros(workspace_size(n, npp, ncc, nrp))
-    K = Wk[4 * n:8 * n].reshape((4, n))
-    Rb = Wk[8 * n:8 * n + 100].reshape((5, 4, 5))
+    n, npp, ncc, nrp = workspace_dims(x0, P, C, RP)
     (x, xn, _, _, _, ref, _, _, ref_log, _, u_cmd, omega, u_act, _, _, _, Pw, Cw,
      RPw) = workspace_views(Wk, K, Rb, n, npp, ncc, nrp, RP)
+    # what to record follows from the outputs given (flags would be typed as literals and
+    # compile the whole loop twice, once for rk4_run and once for the batch)
+    store, stats = T.shape[0] > 0, acc.shape[0] > 0
     for j in range(n):
         x[j] = x0[j]
     for j in range(npp):
@@ -206,28 +218,20 @@ def rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
         tick = hold and i % hold_steps == 0
         ref_ready = not hold and i > 0  # the previous step's last stage evaluated ref(t)
         final = status != STATUS_OK or i == nsteps
-        if final:
-            # the last sample: one more step fills the buffers at (t, x); xn is discarded
-            rk4_step(t, h, t_next, Wk, K, Rb, n, npp, ncc, nrp, RP, hold, tick, ref_ready,
-                     plant_model, O, ref_kind)
-            _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
-                    ref, not hold, ref_log, t_final, acc, peaks)
-            ilog += 1
-            break
+        # one call site (the step is inlined once); on the final pass it only fills the
+        # sample buffers at (t, x) and xn is discarded
         rk4_step(t, h, t_next, Wk, K, Rb, n, npp, ncc, nrp, RP, hold, tick, ref_ready,
                  plant_model, O, ref_kind)
-        logged = i % log_every == 0
-        if logged:
+        st = STATUS_OK if final else domain_status(xn, tilt_limit)
+        # log the sample at (t, x): every log_every steps, the last one, and the last
+        # finite one before a non-finite step (one call site as well)
+        if final or i % log_every == 0 or st == STATUS_NONFINITE:
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP,
                     ref, not hold, ref_log, t_final, acc, peaks)
             ilog += 1
-        st = domain_status(xn, tilt_limit)
-        if st == STATUS_NONFINITE:
-            # keep everything up to the last finite state
-            if not logged:
-                _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind,
-                        RP, ref, not hold, ref_log, t_final, acc, peaks)
-                ilog += 1
+        if final:
+            break
+        if st == STATUS_NONFINITE:  # keep everything up to the last finite state
             return ilog, st, t
         status = st
         for j in range(n):  # accept the step (rk4_step always reads x and writes xn)
@@ -253,11 +257,12 @@ def rk4_run(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, ref
     U = np.zeros((nlog, 4))
     UC = np.zeros((nlog, 4))
     W = np.zeros((nlog, 4))
-    acc = np.zeros((4, NACC))
+    acc = np.zeros((0, NACC))  # empty: no statistics
     peaks = np.zeros(NPEAK)
+    Wk, K, Rb = new_workspace(x0, P, C, RP)
     ilog, status, t_end = rk4_loop(x0, t0, dt, nsteps, hold_steps, log_every, plant_model, P, C,
-                                   O, ref_kind, RP, tilt_limit, True, T, X, U, UC, W, False, 0.0,
-                                   acc, peaks)
+                                   O, ref_kind, RP, tilt_limit, T, X, U, UC, W, 0.0, acc, peaks,
+                                   Wk, K, Rb)
     return T[:ilog], X[:ilog], U[:ilog], UC[:ilog], W[:ilog], status, t_end
 
 
