@@ -63,16 +63,19 @@ def batch_kernel(X0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     no_t = np.zeros(0)  # empty series: summaries only
     no_x = np.zeros((0, 1))
     for r in prange(n):
-        acc[r, :, :] = 0.0
-        for k in range(NPEAK):
-            peaks[r, k] = 0.0
-        peaks[r, 0] = -np.inf
-        peaks[r, PK_THRUST_MIN] = np.inf
+        # the run's accumulators are its own (not rows of acc/peaks, which neighbouring
+        # runs on the other core would share cache lines with), copied out at the end
+        acc_r = np.zeros((acc.shape[1], acc.shape[2]))
+        peaks_r = np.zeros(NPEAK)
+        peaks_r[0] = -np.inf
+        peaks_r[PK_THRUST_MIN] = np.inf
         Wk, K, Rb = new_workspace(X0[r], P[r], C[r], RP[r])
         _, st, te = rk4_loop(X0[r], 0.0, dt[r], nsteps[r], hold_steps[r], log_every[r],
                              plant_model[r], P[r], C[r], O[r], ref_kind[r], RP[r],
                              (tilt[r, 0], tilt[r, 1]), no_t, no_x, no_x, no_x, no_x, t_final[r],
-                             acc[r], peaks[r], Wk, K, Rb)
+                             acc_r, peaks_r, Wk, K, Rb)
+        acc[r] = acc_r
+        peaks[r] = peaks_r
         status[r] = st
         t_end[r] = te
 
