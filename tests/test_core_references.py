@@ -9,6 +9,7 @@ import pytest
 
 import quadtrack as qt
 from quadtrack.references import SMOOTHSTEP9
+from quadtrack.validation import ConfigError
 
 TRAJECTORIES = {
     "paper": qt.PaperTrajectory(),
@@ -93,3 +94,25 @@ def test_bad_reference_parameters_name_the_field():
         qt.Circle(radius=-1)
     with pytest.raises(ValueError, match="reference.start"):
         qt.SmoothStep(start=(0, 0))
+
+
+def test_harmonic_terms_sharing_a_frequency_match_closed_form():
+    # the kernel takes one sin/cos pair per distinct frequency and rotates it by each
+    # term's phase: check against each term evaluated on its own, all orders
+    terms = ([(1.5, 0.7, 0.3), (0.4, 2.1, -1.0)], [(2.0, 0.7, 2.0)], [(0.5, 0.7, -0.3)],
+             [(0.25, 2.1, 0.9), (0.1, 5.0, 0.0)])
+    traj = qt.Harmonic(offset=(1.0, -2.0, 0.5, 0.1), rate=(0.2, 0.0, -0.1, 0.0), terms=terms)
+    assert traj.compiled_spec()[1][0] == 3  # three distinct frequencies
+    for t in (0.0, 0.37, 4.2, 61.0):
+        r = traj.at(t)
+        for a in range(4):
+            expect = [traj.offset[a] + traj.rate[a] * t, traj.rate[a], 0.0, 0.0, 0.0]
+            for amp, w, ph in terms[a]:
+                for k in range(5):
+                    expect[k] += amp * w**k * math.sin(w * t + ph + k * math.pi / 2)
+            np.testing.assert_allclose(r[a], expect, rtol=1e-13, atol=1e-13)
+
+
+def test_harmonic_term_must_be_a_triple():
+    with pytest.raises(ConfigError, match=r"reference.terms\[1\]\[0\]"):
+        qt.Harmonic(terms=([], [(1.0, 2.0)], [], []))
