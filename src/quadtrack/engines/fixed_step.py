@@ -2,8 +2,9 @@
 
 The controller is either evaluated at every RK4 stage (continuous control) or
 sampled every ``hold_steps`` steps and held (zero-order hold). Both paths call
-:func:`quadtrack.closedloop.closed_loop_eval` / :func:`held_loop_eval`, the same
-functions the adaptive engine uses.
+:func:`quadtrack.closedloop.loop_eval_at_reference` / :func:`held_loop_eval`, the
+closed loop the adaptive engine uses too (its ``closed_loop_eval`` is the reference
+evaluation followed by ``loop_eval_at_reference``).
 
 Structure (one copy of each piece, shared by the single-run and the batch engine):
 
@@ -13,7 +14,10 @@ Structure (one copy of each piece, shared by the single-run and the batch engine
   the closed-loop functions have one call site each and are inlined once.
 * :func:`rk4_loop` — the time loop with the domain check, early stop and logging
   policy; it stores the logged samples, streams them into the metrics accumulator of
-  :mod:`quadtrack.analysis`, or both (whichever outputs are not empty).
+  :mod:`quadtrack.analysis`, or both (whichever outputs are not empty). The step is
+  inlined into it and the whole loop is compiled without reference counting; every
+  buffer it touches lives in one workspace (:func:`new_workspace`,
+  :func:`workspace_views`) that the caller allocates.
 * :func:`rk4_run` — the single-run entry point (logged series), and
   :mod:`quadtrack.engines.batch` — many runs in parallel (summaries only); both
   call :func:`rk4_loop`.
