@@ -12,8 +12,9 @@ Measured:
   solve_ivp reference engine, and their ratio;
 * first-call time (compile or cache load) in a fresh subprocess with a cold numba
   cache (new NUMBA_CACHE_DIR) and again with that cache warm;
-* batch throughput (runs/s) and peak RSS (getrusage high-water mark, in a
-  subprocess per N) for N = 1,000 and 10,000 paper runs with varied initial states.
+* batch throughput (runs/s; best and median of 3 subprocesses for N = 1,000, one for
+  10,000) and peak RSS (getrusage high-water mark) for N = 1,000 and 10,000 paper runs
+  with varied initial states.
 
 Targets on the 2-core reference machine: paper experiment ≤ 20 ms (2000× real time),
 batches ≥ 100 runs/s, peak memory < 1 GB at N = 10,000.
@@ -188,8 +189,18 @@ def bench_compile() -> dict:
     return {"cold": cold, "warm": warm}
 
 
-def bench_batch(sizes: Sequence[int]) -> list[dict]:
-    return [_py(_BATCH, str(PAPER), str(n)) for n in sizes]
+def bench_batch(sizes: Sequence[int], repeats: int) -> list[dict]:
+    """Each N in fresh subprocesses: ``repeats`` times for N ≤ 2,000, once above
+    (the VM's speed varies with its host: the best and the median are reported)."""
+    out = []
+    for n in sizes:
+        runs = [_py(_BATCH, str(PAPER), str(n)) for _ in range(repeats if n <= 2000 else 1)]
+        rates = [r["runs_per_s"] for r in runs]
+        best = max(runs, key=lambda r: r["runs_per_s"])
+        out.append({**best, "runs_per_s_best": max(rates),
+                    "runs_per_s_median": statistics.median(rates), "runs_per_s_all": rates,
+                    "peak_rss_mb": max(r["peak_rss_mb"] for r in runs)})
+    return out
 
 
 def _fmt(results: dict) -> str:
@@ -210,7 +221,9 @@ def _fmt(results: dict) -> str:
                          f"{v['rk4_first_call_s']:.2f} s, rk4 zoh {v['rk4_zoh_first_call_s']:.2f}"
                          f" s, batch {v['batch_first_call_s']:.2f} s")
     for b in results.get("batch", []):
-        lines.append(f"batch N={b['n']:6d}: {b['wall_s']:8.1f} s, {b['runs_per_s']:7.1f} runs/s, "
+        rates = ", ".join(f"{r:.0f}" for r in b["runs_per_s_all"])
+        lines.append(f"batch N={b['n']:6d}: {b['wall_s']:8.1f} s, {b['runs_per_s_best']:6.1f} "
+                     f"runs/s best, {b['runs_per_s_median']:6.1f} median (all: {rates}), "
                      f"peak RSS {b['peak_rss_mb']:.0f} MB ({b['status_counts']})")
     return "\n".join(lines)
 
@@ -224,6 +237,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--adaptive-zoh-repeats", type=int, default=1,
                     help="the adaptive ZOH run is one solve_ivp per control period (slow)")
     ap.add_argument("--batch-sizes", type=int, nargs="*", default=[1000, 10000])
+    ap.add_argument("--batch-repeats", type=int, default=3,
+                    help="subprocesses per batch size up to N = 2,000")
     ap.add_argument("--skip-compile", action="store_true")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
@@ -232,7 +247,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(_fmt(results), flush=True)
     if not args.skip_compile:
         results["compile"] = bench_compile()
-    results["batch"] = bench_batch(args.batch_sizes)
+    results["batch"] = bench_batch(args.batch_sizes, args.batch_repeats)
     results["machine"]["loadavg_at_end"] = os.getloadavg()
     print(_fmt(results))
     Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
