@@ -242,3 +242,21 @@ def test_varying_the_plant_keeps_the_controllers_belief():
         assert sc.controller.belief.mass == 0.74
     vb = VariedScenarios(base, {"belief.mass": [0.9, 0.6]}, 2)
     assert vb[0].controller.belief.mass == 0.9 and vb[0].vehicle.mass == 0.74
+
+
+def test_batches_run_on_the_tbb_threading_layer_when_tbb_is_installed(paper):
+    # numba falls back to OpenMP (static split: a slowed core leaves the other idle)
+    # unless quadtrack.preload_tbb made pip's libtbb loadable
+    import importlib.metadata
+
+    import numba
+
+    import quadtrack
+
+    try:
+        importlib.metadata.version("tbb")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("tbb is not installed")
+    assert quadtrack.TBB_LIBRARY is not None and quadtrack.TBB_LIBRARY.exists()
+    run_batch([paper.with_(duration=0.01)] * 2)
+    assert numba.threading_layer() == "tbb"

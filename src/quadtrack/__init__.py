@@ -6,8 +6,10 @@ on a 6-DOF rotorcraft model, with fast compiled simulation.
 """
 
 from ._cache import configure_numba_cache
+from ._threads import preload_tbb
 
 NUMBA_CACHE_DIR = configure_numba_cache()
+TBB_LIBRARY = preload_tbb()  # numba's TBB threading layer for batches, if installed
 
 from .controllers import (
     CascadedPIDController,

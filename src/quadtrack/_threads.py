@@ -1,0 +1,39 @@
+"""Let numba use its TBB threading layer for batches (work stealing: no core idles).
+
+With the OpenMP layer a ``prange`` batch splits the runs statically between the
+threads; on this 2-vCPU VM one core then sat idle for up to 27 % of a batch whenever
+the other was slowed by its host (measured from /proc/stat; batch 91–113 runs/s).
+TBB's work stealing keeps both busy (cpu/wall 1.98–1.99, 100–122 runs/s).
+
+The ``tbb`` wheel (a dependency) installs ``libtbb.so.12`` into ``<prefix>/lib``,
+which is not on the dynamic loader's path, so numba's TBB layer fails to import and
+numba silently falls back to OpenMP. :func:`preload_tbb` loads the library by path
+first; numba's layer then finds it by its soname. Nothing happens if the library is
+absent or if the user chose a threading layer other than TBB (``NUMBA_THREADING_LAYER``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+from pathlib import Path
+
+_NAMES = ("libtbb.so.12", "libtbb.12.dylib")
+
+
+def preload_tbb() -> Path | None:
+    """Load the TBB shared library from the environment's prefix; return its path."""
+    if os.environ.get("NUMBA_THREADING_LAYER", "default").lower() not in ("default", "tbb",
+                                                                          "safe", "threadsafe"):
+        return None
+    for prefix in dict.fromkeys((sys.prefix, sys.base_prefix)):
+        for name in _NAMES:
+            path = Path(prefix, "lib", name)
+            if path.exists():
+                try:
+                    ctypes.CDLL(str(path), mode=ctypes.RTLD_GLOBAL)
+                except OSError:
+                    return None
+                return path
+    return None
