@@ -70,7 +70,9 @@ def new_workspace(x0, P, C, RP):
     """(Wk, K, Rb): a zeroed RK4 workspace for this run and its 2-D/3-D views
     (see :func:`workspace_views`)."""
     n, npp, ncc, nrp = workspace_dims(x0, P, C, RP)
-    Wk = np.zeros(8 * n + 124 + npp + ncc + nrp)
+    # 8 state-sized buffers (x, xn, xs, x_tick, K), 5 references of 4 × 5, 6 four-vectors,
+    # then the parameter copies: the layout workspace_views reads
+    Wk = np.zeros(8 * n + 5 * 20 + 6 * 4 + npp + ncc + nrp)
     return Wk, Wk[4 * n:8 * n].reshape((4, n)), Wk[8 * n:8 * n + 100].reshape((5, 4, 5))
 
 
