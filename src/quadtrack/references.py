@@ -180,8 +180,7 @@ class Harmonic(Trajectory):
         rate = require_vector("reference.rate", list(rate), 4)
         if len(terms) != 4:
             raise ConfigError("reference.terms must have 4 lists (x, y, z, psi)")
-        terms = [[require_vector(f"reference.terms[{a}][{j}] (amp, freq, phase)",
-                                 list(term) if isinstance(term, list | tuple) else term, 3)
+        terms = [[require_vector(f"reference.terms[{a}][{j}] (amp, freq, phase)", term, 3)
                   for j, term in enumerate(ts)] for a, ts in enumerate(terms)]
         self._spec = (REF_HARMONIC, self._pack(offset, rate, terms))
         self.offset, self.rate, self.terms = offset, rate, [list(t) for t in terms]

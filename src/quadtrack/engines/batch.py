@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numba import prange, set_parallel_chunksize
+from numba import prange
 
 from ..analysis import AXES, NACC, summarize
 from ..jit import kernel
@@ -139,16 +139,10 @@ def _run_chunk(arrs: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
     t_end = np.empty(n)
     acc = np.empty((n, 4, NACC))
     peaks = np.empty((n, NPEAK))
-    # runs differ in length (early stops) and cores in speed: hand out runs one by one
-    # instead of in one static block per thread
-    previous = set_parallel_chunksize(1)
-    try:
-        batch_kernel(arrs["X0"], arrs["dt"], arrs["nsteps"], arrs["hold_steps"],
-                     arrs["log_every"], arrs["plant_model"], arrs["P"], arrs["C"], arrs["O"],
-                     arrs["ref_kind"], arrs["RP"], arrs["tilt"], arrs["t_final"], status, t_end,
-                     acc, peaks)
-    finally:
-        set_parallel_chunksize(previous)
+    # load balance: numba's TBB layer (quadtrack._threads) steals work between threads
+    batch_kernel(arrs["X0"], arrs["dt"], arrs["nsteps"], arrs["hold_steps"], arrs["log_every"],
+                 arrs["plant_model"], arrs["P"], arrs["C"], arrs["O"], arrs["ref_kind"],
+                 arrs["RP"], arrs["tilt"], arrs["t_final"], status, t_end, acc, peaks)
     return status, t_end, acc, peaks
 
 
