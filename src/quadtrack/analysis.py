@@ -53,7 +53,7 @@ def new_stats() -> np.ndarray:
     return S
 
 
-@kernel(inline=False)
+@kernel
 def init_stats(S) -> None:
     """Initialise S in place (compiled: the batch kernel calls it per run)."""
     for k in range(NSTAT):
@@ -65,14 +65,14 @@ def init_stats(S) -> None:
     S[S_T_PREV] = np.nan
 
 
-@kernel(inline=False)
+@kernel
 def error_sample(x, ref):
     """(e_x, e_y, e_z, e_ψ) at one sample: position error [m], wrapped yaw error [rad]."""
     return (x[IX] - ref[0, 0], x[IY] - ref[1, 0], x[IZ] - ref[2, 0],
             wrap_angle(x[IPSI] - ref[3, 0]))
 
 
-@kernel(inline=False)
+@kernel
 def accumulate(acc, t, e0, e1, e2, e3, t_final) -> None:
     """Add one error sample to acc (4, NACC): Σe², peak, last-quarter peak, last-10-s peak."""
     e = (e0, e1, e2, e3)
@@ -88,7 +88,7 @@ def accumulate(acc, t, e0, e1, e2, e3, t_final) -> None:
             acc[a, A_LAST10] = v
 
 
-@kernel(inline=False)
+@kernel
 def record_sample(acc, S, t, x, ref, u_act, omega, t_final, settle_tol, wlo, whi) -> None:
     """Stream one logged sample into the error accumulator ``acc`` and the statistics ``S``.
 
@@ -119,7 +119,7 @@ def record_sample(acc, S, t, x, ref, u_act, omega, t_final, settle_tol, wlo, whi
     S[S_T_PREV] = t
 
 
-@kernel(inline=False)
+@kernel
 def accumulate_series(t, X, R, U, W, t_final, settle_tol, wlo, whi):
     """(acc, S) over a logged series: t (n,), X (n, NX), R (n, 4, 5), U, W (n, 4)."""
     acc = np.zeros((4, NACC))

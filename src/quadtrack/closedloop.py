@@ -84,7 +84,7 @@ MODE_FRESH = 0  # the controller evaluated at (t, x): command and controller-sta
 MODE_HELD = 1  # zero-order hold: command held, controller states integrate the held tick
 
 
-@kernel(inline=False)
+@kernel
 def loop_call(mode, t, x, xm, measure_now, measured, x_tick, eval_ref, ref_kind, RP, ref,
               plant_model, P, C, O, nz, u_cmd, omega, u_act, dx, law) -> None:
     """:func:`loop_eval` as one compiled entry point for callers in Python (the adaptive
@@ -107,7 +107,7 @@ def closed_loop_eval(t, x, xm, plant_model, P, C, O, ref_kind, RP, nz, ref, u_cm
               plant_model, P, C, O, nz, u_cmd, omega, u_act, dx, law)
 
 
-@kernel(inline=False)
+@kernel
 def measurement(x, nz, xm) -> None:
     """What the sensors report: xm[0:12] = x + the errors in the noise buffer (bias and
     white noise of the current sample), the controller's own states unchanged."""
@@ -117,7 +117,7 @@ def measurement(x, nz, xm) -> None:
         xm[i] = x[i]
 
 
-@kernel
+@kernel(inline=True)
 def loop_eval(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u_cmd, omega,
               u_act, dx, law) -> None:
     """ẋ of the closed loop at (t, x), every path through one call of each piece (each is
@@ -149,7 +149,7 @@ def loop_eval(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u
     plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx)
 
 
-@kernel
+@kernel(inline=True)
 def plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx) -> None:
     """Command → produced wrench → environment → ẋ of the plant and model states.
 
@@ -166,7 +166,7 @@ def plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx) 
     plant_derivative_t(plant_model, x, tr, u_act, P, fe, mb, dx)
 
 
-@kernel(inline=False)
+@kernel
 def motor_side(x, P, C, nz, u_cmd, omega, u_act, dx) -> None:
     """Motor lags: the flight computer's allocation gives commanded speeds; each motor
     follows its (noisy, clipped to the true limits) command with time constant τ_m; the
@@ -186,7 +186,7 @@ def motor_side(x, P, C, nz, u_cmd, omega, u_act, dx) -> None:
         math.copysign(w[2] * w[2], w[2]), math.copysign(w[3] * w[3], w[3]), P)
 
 
-@kernel(inline=False)
+@kernel
 def environment(t, x, tr, omega, P, nz, dx):
     """(earth-frame force [N], body moment [N m]) of the wind and aerodynamics and of the
     time-varying disturbances at (t, x); writes the Dryden filter derivatives into dx."""
@@ -220,7 +220,7 @@ def environment(t, x, tr, omega, P, nz, dx):
     return (fe0, fe1, fe2), (mb0, mb1, mb2)
 
 
-@kernel
+@kernel(inline=True)
 def domain_check(x, ref, limits) -> int:
     """STOP_NONE inside the domain, else why not (:data:`quadtrack.layout.STOP_ROLL` …).
 
@@ -247,7 +247,7 @@ def domain_check(x, ref, limits) -> int:
     return STOP_NONE
 
 
-@kernel
+@kernel(inline=True)
 def command_check(u) -> int:
     """STOP_NONE if the wrench command is finite, else STOP_COMMAND_NONFINITE."""
     for j in range(4):

@@ -1,13 +1,27 @@
 """The one decorator for compiled model, controller and engine code.
 
-``@kernel`` = ``numba.njit(cache=True, inline="always", fastmath=FASTMATH)``: cached on
-disk (see :mod:`quadtrack._cache`), inlined into its caller so the hot path compiles to
-one function without reference counting, and with the fast-math flags that only
-contract (FMA), use reciprocals, ignore the sign of zero and allow approximate library
-functions. Not set: ``reassoc`` (re-association would undo compensated arithmetic such
-as the argument reduction of :func:`quadtrack.mathfn.sincos`) and ``nnan``/``ninf`` (the
-engines' domain check must see non-finite values exactly).
-Measured effect of the flags on the paper's run: see benchmarks/README.md."""
+``@kernel`` = ``numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")``: cached on
+disk (see :mod:`quadtrack._cache`), with the fast-math flags that only contract (FMA), use
+reciprocals, ignore the sign of zero and allow approximate library functions. Not set:
+``reassoc`` (re-association would undo compensated arithmetic such as the argument
+reduction of :func:`quadtrack.mathfn.sincos`) and ``nnan``/``ninf`` (the engines' domain
+check must see non-finite values exactly). Measured effect of the flags on the paper's
+run: see benchmarks/README.md.
+
+Inlining, two kinds (the split decides compile time; see benchmarks/README.md, "Compile
+time"):
+
+* ``@kernel`` (the default): the function is compiled once per signature and called;
+  LLVM inlines it where its cost model says it pays (the small scalar model functions:
+  rotations, rotor wrench, saturations, wind and aerodynamics). Compiling these once
+  instead of at every call site cut the first run from 84 s to 38 s.
+* ``@kernel(inline=True)``: numba inlines the body into every caller before typing. For
+  the wiring that passes arrays (the closed loop, the RK4 step, the control laws, which
+  must compile to one function without reference counting) and the few hot leaves the
+  measurement showed LLVM leaving as calls (:func:`~quadtrack.mathfn.sincos`, the
+  attitude's trig, the harmonic reference, the actuator chain): each costs compile time
+  at every call site, so the list stays short.
+"""
 
 from __future__ import annotations
 
@@ -16,9 +30,9 @@ from numba import njit
 FASTMATH = {"contract", "arcp", "nsz", "afn"}
 
 
-def kernel(func=None, *, inline: bool = True, **options):
-    """Compile ``func`` with the project's options; ``inline=False`` keeps a real call
-    (large or allocating functions, engine entry points); extra numba options pass on."""
+def kernel(func=None, *, inline: bool = False, **options):
+    """Compile ``func`` with the project's options; ``inline=True`` has numba inline it into
+    every caller (see the module docstring); extra numba options pass on."""
     opts = {"cache": True, "fastmath": set(FASTMATH), "error_model": "numpy", **options}
     if inline:
         opts["inline"] = "always"

@@ -43,7 +43,7 @@ def _poly8(z, z2, z4, z8, a0, a1, a2, a3, a4, a5, a6, a7, a8) -> float:
         + a8 * z8
 
 
-@kernel
+@kernel(inline=True)
 def sincos(x: float) -> tuple[float, float]:
     """(sin x, cos x) [x in rad]; see the module docstring for the accuracy."""
     if not abs(x) < REDUCTION_LIMIT:  # also NaN and ±inf: libm's answer

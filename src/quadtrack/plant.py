@@ -33,7 +33,7 @@ INPUTS = ("wrench", "rotor_speeds")
 INPUT_NAMES = {"wrench": ("thrust", "L", "M", "N"), "rotor_speeds": ("w1", "w2", "w3", "w4")}
 
 
-@kernel(inline=False)
+@kernel
 def open_plant_rhs(model, x, u, speeds, veh, dx) -> None:
     """ẋ of the 12 plant states for input u (wrench, or rotor speeds if ``speeds``)."""
     if speeds:

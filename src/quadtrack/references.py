@@ -37,7 +37,7 @@ REF_PPOLY = 1
 REF_TABLE = 2
 
 
-@kernel
+@kernel(inline=True)
 def _harmonic_eval(rp, t, out) -> None:
     # layout (see Harmonic._pack): [nfreq, offsets(4), rates(4), then per frequency
     # w, nterm, nterm × (axis, α, β)] with a·sin(wt + φ) = α sin wt + β cos wt
@@ -110,7 +110,7 @@ def _table_eval(rp, t, out) -> None:
             out[a, k] = lo + w * (hi - lo)
 
 
-@kernel
+@kernel(inline=True)
 def reference_eval(kind: int, rp, t: float, out) -> None:
     """Fill out[4, 5] with the reference and its derivatives at time t [s]."""
     if kind == REF_HARMONIC:

@@ -60,7 +60,7 @@ CTRL_FULLSTATE = 3
 OPTION_FIELDS = ("gamma", "design", "yaw", "cancellation", "feedforward", "gamma_dot")
 
 
-@kernel(inline=False)
+@kernel
 def fullstate_altitude(z1: float, z2: float, ref, C, O):
     """(γ+, γ̇+, γ̈+) of the full-state altitude law; rates up to order O[O_GDOT]."""
     g = C[V_G]
@@ -78,7 +78,7 @@ def fullstate_altitude(z1: float, z2: float, ref, C, O):
     return gam, gdot, ddgam * sd * sd + dgam * sdd
 
 
-@kernel(inline=False)
+@kernel
 def fullstate_output(y, vz, ref, C, O, u) -> None:
     """Wrench u = (T_T, L, M, N) from the paper's measurement y (no ż) plus the measured ż.
 
@@ -136,7 +136,7 @@ class FullStatePaperController(Controller):
         return {"name": self.name, "gains": asdict(self.gains), "options": opts}
 
 
-@kernel
+@kernel(inline=True)
 def fullstate_law_output(t, y, ty, ref, C, O, u, dx) -> None:
     """The full-state law for the engines (:mod:`.registry`); it has no states."""
     fullstate_output(paper_measurement(y), y[5], ref, C, O, u)

@@ -70,32 +70,32 @@ CTRL_GEOMETRIC = 1
 
 
 # --- small allocation-free vector algebra on 3-tuples ---------------------------
-@kernel(inline=False)
+@kernel
 def vdot(a, b) -> float:
     """a · b."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@kernel(inline=False)
+@kernel
 def vcross(a, b):
     """a × b."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@kernel(inline=False)
+@kernel
 def vlin(ca, a, cb, b):
     """ca a + cb b."""
     return (ca * a[0] + cb * b[0], ca * a[1] + cb * b[1], ca * a[2] + cb * b[2])
 
 
-@kernel(inline=False)
+@kernel
 def vlin3(ca, a, cb, b, cc, c):
     """ca a + cb b + cc c."""
     return (ca * a[0] + cb * b[0] + cc * c[0], ca * a[1] + cb * b[1] + cc * c[1],
             ca * a[2] + cb * b[2] + cc * c[2])
 
 
-@kernel(inline=False)
+@kernel
 def unit_with_derivatives(a, da, dda):
     """u = a/‖a‖ and its first two time derivatives given ȧ, ä.
 
@@ -110,7 +110,7 @@ def unit_with_derivatives(a, da, dda):
     return u, ud, udd
 
 
-@kernel(inline=False)
+@kernel
 def desired_frame(b3, db3, ddb3, psi, dpsi, ddpsi):
     """R_c = [b1c b2c b3c] from b3c and b1d = (cos ψ_d, sin ψ_d, 0) (Lee et al. 2010, §III),
     with Ω_c = (R_cᵀṘ_c)^∨ and Ω̇_c from the derivatives of b3c and ψ_d.
@@ -136,13 +136,13 @@ def desired_frame(b3, db3, ddb3, psi, dpsi, ddpsi):
     return b1, b2, b3, om, dom
 
 
-@kernel(inline=False)
+@kernel
 def body_axes(phi: float, theta: float, psi: float):
     """Columns (r1, r2, r3) of R_L = Rᵀ (body → earth): the body axes in the earth frame."""
     return rotation_rows(phi, theta, psi)
 
 
-@kernel(inline=False)
+@kernel
 def attitude_error(b1, b2, b3, r1, r2, r3):
     """E = R_cᵀ R_L (E_ij = b_i·r_j), e_R = ½(E − Eᵀ)^∨ and Ψ = ½ tr(I − E).
 
@@ -156,7 +156,7 @@ def attitude_error(b1, b2, b3, r1, r2, r3):
     return E, eR, psi_err
 
 
-@kernel(inline=False)
+@kernel
 def transpose_apply(E, v):
     """Eᵀ v for E = R_cᵀR_L (row major 9-tuple): R_LᵀR_c v, a desired-frame vector in body axes."""
     return (E[0] * v[0] + E[3] * v[1] + E[6] * v[2],
@@ -164,7 +164,7 @@ def transpose_apply(E, v):
             E[2] * v[0] + E[5] * v[1] + E[8] * v[2])
 
 
-@kernel(inline=False)
+@kernel
 def geometric_terms(x, ref, C, O):
     """Thrust f, desired frame and errors of the SE(3) law at state x.
 
@@ -206,7 +206,7 @@ def geometric_terms(x, ref, C, O):
     return f, E, eR, psi_err, transpose_apply(E, om), transpose_apply(E, dom)
 
 
-@kernel(inline=False)
+@kernel
 def geometric_output(x, ref, C, O, u) -> None:
     """Wrench u = (f, M) of Lee et al. (2010) eqs (15)-(16); the law has no states."""
     f, _, eR, _, od, dod = geometric_terms(x, ref, C, O)
@@ -223,7 +223,7 @@ def geometric_output(x, ref, C, O, u) -> None:
     u[3] = -kR * eR[2] - kO * (r - od[2]) + gyro[2] - jz * (wod[2] - dod[2])
 
 
-@kernel(inline=False)
+@kernel
 def geometric_attitude_error_series(X, REF, C, O, out) -> None:
     """Ψ = ½ tr(I − R_cᵀR_L) for every logged sample (rows of X, REF), written to out."""
     for i in range(X.shape[0]):
@@ -312,7 +312,7 @@ class GeometricController(Controller):
                 "options": {"desired_rates": self.desired_rates}}
 
 
-@kernel
+@kernel(inline=True)
 def geometric_law_output(t, y, ty, ref, C, O, u, dx) -> None:
     """The SE(3) law for the engines (:mod:`.registry`); it has no states."""
     geometric_output(y, ref, C, O, u)

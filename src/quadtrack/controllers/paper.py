@@ -356,7 +356,7 @@ def check_integral_loops(gains: PaperGains, options: PaperOptions) -> None:
                           f"pole Γ21 must be negative, got {g.Gamma21}")
 
 
-@kernel
+@kernel(inline=True)
 def attitude_cancellation(p, q, r, tp, tq, tr, veh, printed: bool):
     """M_b = Ω × JΩ + Jτ (corrected eq 14, gives Ω̇ = τ); ``printed`` uses −Ω × JΩ."""
     jx, jy, jz = veh[V_JXX], veh[V_JYY], veh[V_JZZ]
@@ -368,7 +368,7 @@ def attitude_cancellation(p, q, r, tp, tq, tr, veh, printed: bool):
     )
 
 
-@kernel
+@kernel(inline=True)
 def _altitude(y, xc, ref, C, O):
     z1 = y[2] - ref[2, 0]
     s = altitude_s(z1, xc[0], xc[1], C[G_KP], C[G_KD], C[G_G11], C[G_G12])
@@ -378,7 +378,7 @@ def _altitude(y, xc, ref, C, O):
     return z1, gam, dgam, ddgam
 
 
-@kernel
+@kernel(inline=True)
 def paper_output(y, xc, ref, C, O, u):
     """Wrench command u = (T_T, L, M, N); returns the controller-state derivative
     (ẑ2', σ11', σ12' of eq 12, then η_z', η_x', η_y', ζ_x', ζ_y' of (R1), (R3), (R4)).
@@ -390,7 +390,7 @@ def paper_output(y, xc, ref, C, O, u):
     return paper_output_t(y, attitude_trig(y[5], y[6], y[7]), xc, ref, C, O, u)
 
 
-@kernel
+@kernel(inline=True)
 def paper_output_t(y, tr, xc, ref, C, O, u):
     """:func:`paper_output` with the attitude trig tuple ``tr`` of y[5:8] given (the
     closed loop takes the sines once for controller and plant)."""
@@ -422,7 +422,7 @@ def paper_output_t(y, tr, xc, ref, C, O, u):
     return dxc[0], dxc[1], dxc[2], r0, r1, r2, r3, r4
 
 
-@kernel
+@kernel(inline=True)
 def paper_state_derivative(y, xc, xt, ref, u, C, O):
     """Controller-state derivatives (12), (R1), (R3), (R4) for a given thrust command u[0]
     (zero-order hold: y, ref and the controller states ``xt`` are the tick's, u the held
@@ -567,7 +567,7 @@ class PaperController(Controller):
         return {"name": self.name, "gains": asdict(self.gains), "options": self.options.as_dict()}
 
 
-@kernel
+@kernel(inline=True)
 def paper_law_output(t, y, ty, ref, C, O, u, dx) -> None:
     """The paper's law for the engines (:mod:`.registry`): eqs (11)-(12), (14), (16) on the
     measurement without ż; ẑ2, σ11, σ12 and the rejection states into dx[IXC:]."""
@@ -575,7 +575,7 @@ def paper_law_output(t, y, ty, ref, C, O, u, dx) -> None:
                                     u))
 
 
-@kernel
+@kernel(inline=True)
 def paper_law_held(t, x_tick, x, ref, u, C, O, dx) -> None:
     """Estimator (12) and rejection states under zero-order hold: measurement and controller
     states of the tick, the controller's own states now (:func:`paper_state_derivative`)."""

@@ -70,12 +70,12 @@ _G = NVEH
  G_RATED_RP, G_RATEI_LIM, G_DCUT) = range(_G, _G + 19)
 
 
-@kernel(inline=False)
+@kernel
 def _clip(v: float, lim: float) -> float:
     return min(max(v, -lim), lim)
 
 
-@kernel(inline=False)
+@kernel
 def _integrate(state: float, rate: float, lim: float) -> float:
     """Integrator derivative with conditional-integration anti-windup at ±lim."""
     if (state >= lim and rate > 0.0) or (state <= -lim and rate < 0.0):
@@ -83,7 +83,7 @@ def _integrate(state: float, rate: float, lim: float) -> float:
     return rate
 
 
-@kernel(inline=False)
+@kernel
 def pid_terms(x, xc, ref, C):
     """The cascade at state x: returns (T_T, L, M, N, dxc as 8-tuple, rate error (p, q, r))."""
     m, g = C[V_M], C[V_G]
@@ -131,20 +131,20 @@ def pid_terms(x, xc, ref, C):
     return (thrust, C[V_JXX] * t0, C[V_JYY] * t1, C[V_JZZ] * t2, dxc, (e0, e1, e2))
 
 
-@kernel(inline=False)
+@kernel
 def pid_output(x, xc, ref, C, O, u):
     """Wrench u = (T_T, L, M, N); returns the integrator/filter derivatives (8-tuple)."""
     u[0], u[1], u[2], u[3], d, _ = pid_terms(x, xc, ref, C)
     return d
 
 
-@kernel(inline=False)
+@kernel
 def pid_state_derivative(x, xc, ref, u, C, O):
     """Integrator/filter derivatives with x and ref held at the last control tick (ZOH)."""
     return pid_terms(x, xc, ref, C)[4]
 
 
-@kernel(inline=False)
+@kernel
 def pid_rate_error(x, xc, ref, C):
     """Rate error e_Ω = Ω_sp − Ω at state x (used to start the D filter without a kick)."""
     return pid_terms(x, xc, ref, C)[5]
@@ -247,13 +247,13 @@ class CascadedPIDController(Controller):
         return {"name": self.name, "gains": asdict(self.gains)}
 
 
-@kernel
+@kernel(inline=True)
 def pid_law_output(t, y, ty, ref, C, O, u, dx) -> None:
     """The cascade for the engines (:mod:`.registry`): wrench and integrator derivatives."""
     store_states(dx, pid_output(y, controller_states(y), ref, C, O, u))
 
 
-@kernel
+@kernel(inline=True)
 def pid_law_held(t, x_tick, x, ref, u, C, O, dx) -> None:
     """Integrator and filter derivatives under zero-order hold."""
     store_states(dx, pid_state_derivative(x_tick, controller_states(x), ref, u, C, O))

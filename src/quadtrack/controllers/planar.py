@@ -26,7 +26,7 @@ YAW_EXACT = 2  # ψ̈ = ψ̈_d − k_dψ(ψ̇ − ψ̇_d) − k_pψ(ψ − ψ_d)
 YAW_MODES = {"regulation": YAW_REGULATION, "error": YAW_ERROR, "exact": YAW_EXACT}
 
 
-@kernel
+@kernel(inline=True)
 def design_N_jacobian(design: int, tr, fd: float, td: float, pd: float):
     """N(ε), J_N = ∂N/∂ε (row major, 2×3) and q = ε̇ᵀ(∂²N/∂ε²)ε̇ for ε̇ = (fd, td, pd).
 
@@ -73,7 +73,7 @@ def design_N_jacobian(design: int, tr, fd: float, td: float, pd: float):
     return n1, n2, j00, j01, j02, j10, j11, j12, q1, q2
 
 
-@kernel
+@kernel(inline=True)
 def specific_thrust_xy(design: int, tr, thrust_over_m: float):
     """γ+N(ε) = −(T_T/m)(B e3)_xy for a thrust T_T, without N's divisions: B = R for the
     eq-9 design, (T/m)(sθ, −cθsφ); B = Rᵀ for the rigid body,
@@ -85,7 +85,7 @@ def specific_thrust_xy(design: int, tr, thrust_over_m: float):
             -thrust_over_m * (sp * st * cf - cp * sf))
 
 
-@kernel
+@kernel(inline=True)
 def design_terms(design: int, phi: float, theta: float, psi: float, p: float, q: float, r: float):
     """N, M = (∂N/∂ε)W⁻¹ (2×3, row major) and ṀΩ for the design model.
 
@@ -94,7 +94,7 @@ def design_terms(design: int, phi: float, theta: float, psi: float, p: float, q:
     return design_terms_t(design, attitude_trig(phi, theta, psi), p, q, r)
 
 
-@kernel
+@kernel(inline=True)
 def design_terms_t(design: int, tr, p: float, q: float, r: float):
     """:func:`design_terms` from the attitude trig tuple ``tr``."""
     fd, td, pd = euler_rates_t(tr, p, q, r)
@@ -115,7 +115,7 @@ def design_terms_t(design: int, tr, p: float, q: float, r: float):
     return n1, n2, m00, m01, m02, m10, m11, m12, md1, md2
 
 
-@kernel
+@kernel(inline=True)
 def yaw_torque(mode: int, psi: float, r: float, psi_d: float, kp: float, kd: float) -> float:
     """τr of Remark 2: regulation as printed (mode 0) or on the tracking error (mode 1)."""
     if mode == YAW_REGULATION:
@@ -123,7 +123,7 @@ def yaw_torque(mode: int, psi: float, r: float, psi_d: float, kp: float, kd: flo
     return -kp * wrap_angle(psi - psi_d) - kd * r
 
 
-@kernel
+@kernel(inline=True)
 def planar_torques(design: int, yaw_mode: int, y, tr, ref, gam: float, gdot: float,
                    gddot: float, ff4: float, Kp: float, Kd: float, Ka: float, Kj: float,
                    kpp: float, kdp: float):
@@ -141,7 +141,7 @@ def planar_torques(design: int, yaw_mode: int, y, tr, ref, gam: float, gdot: flo
     return tp, tq, t_r
 
 
-@kernel
+@kernel(inline=True)
 def planar_law(design: int, yaw_mode: int, y, tr, ref, gam: float, gdot: float,
                gddot: float, ff4: float, Kp: float, Kd: float, Ka: float, Kj: float,
                kpp: float, kdp: float, dh1: float, dh2: float, ei1: float, ei2: float):
@@ -189,7 +189,7 @@ def planar_law(design: int, yaw_mode: int, y, tr, ref, gam: float, gdot: float,
     return (m11 * c1 - m01 * c2) * idet, (m00 * c2 - m10 * c1) * idet, t_r, a1, a2
 
 
-@kernel
+@kernel(inline=True)
 def solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, b0, b1, b2):
     """Solve a 3×3 linear system by Cramer's rule (allocation-free)."""
     c00 = a11 * a22 - a12 * a21

@@ -134,20 +134,20 @@ def _law_held(law, t, x_tick, x, ref, u, C, O, dx):
 
 
 # --- helpers the built-in laws share -------------------------------------------------
-@kernel
+@kernel(inline=True)
 def paper_measurement(x):
     """The paper's measurement from the full state: every entry but ż = x[5]."""
     return (x[0], x[1], x[2], x[3], x[4], x[6], x[7], x[8], x[9], x[10], x[11])
 
 
-@kernel
+@kernel(inline=True)
 def controller_states(x):
     """The controller-state slots x[IXC:IXC+8] as a tuple (values, not an array view)."""
     return (x[IXC], x[IXC + 1], x[IXC + 2], x[IXC + 3], x[IXC + 4], x[IXC + 5], x[IXC + 6],
             x[IXC + 7])
 
 
-@kernel
+@kernel(inline=True)
 def store_states(dx, d) -> None:
     """dx[IXC:IXC+8] = the 8-tuple d."""
     dx[IXC], dx[IXC + 1], dx[IXC + 2], dx[IXC + 3] = d[0], d[1], d[2], d[3]

@@ -66,7 +66,7 @@ import numpy as np
 from ..jit import kernel
 
 
-@kernel
+@kernel(inline=True)
 def integral_weight(gam: float, sigma: float, delta: float):
     """(w, dw/ds) of (R1): w = sech²(u) = 1 − tanh²(u) with tanh(u) = γ+/σ − δ.
 
@@ -77,13 +77,13 @@ def integral_weight(gam: float, sigma: float, delta: float):
     return 1.0 - th * th, -2.0 * th / sigma
 
 
-@kernel
+@kernel(inline=True)
 def horizontal_disturbance(zeta_x: float, zeta_y: float, vx: float, vy: float, g21: float):
     """d̂ = ζ − Γ21 V of (R4), both axes."""
     return zeta_x - g21 * vx, zeta_y - g21 * vy
 
 
-@kernel
+@kernel(inline=True)
 def rejection_derivative(z1: float, w: float, x1x: float, x1y: float, ax: float, ay: float,
                          g21: float, aint: bool, pint: bool, dob: bool):
     """(η_z', η_x', η_y', ζ_x', ζ_y') of (R1), (R3), (R4); zero for the options that are off.
@@ -98,7 +98,7 @@ def rejection_derivative(z1: float, w: float, x1x: float, x1y: float, ax: float,
             g21 * ay if dob else 0.0)
 
 
-@kernel
+@kernel(inline=True)
 def thrust_scale(gam: float, s11: float, z1: float, g12: float, g: float, zd2: float) -> float:
     """κ = γ̂/γ+ (R7): the estimator's true vertical specific thrust
     γ̂ = γ+ + σ11 + Γ12 z1 + g − z̈_d over the believed one, within [0.5, 2]."""

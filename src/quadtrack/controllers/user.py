@@ -69,7 +69,7 @@ class ControllerError(ConfigError):
 
 
 # --- the adapters every user law goes through ----------------------------------------
-@kernel
+@kernel(inline=True)
 def _speeds_to_wrench(u, C) -> None:
     """Rotor speeds in u → the wrench they produce with the belief's constants (eq 8)."""
     w0, w1, w2, w3 = u[0], u[1], u[2], u[3]
@@ -78,7 +78,7 @@ def _speeds_to_wrench(u, C) -> None:
         math.copysign(w3 * w3, w3), C)
 
 
-@kernel
+@kernel(inline=True)
 def user_output(fn, t, y, ref, C, O, u, dx) -> None:
     """Fresh evaluation of a user's law ``fn`` (module docstring): u, and dxc into dx[IXC:]."""
     ns, npar = O[U_NSTATES], O[U_NPARAMS]
@@ -87,7 +87,7 @@ def user_output(fn, t, y, ref, C, O, u, dx) -> None:
         _speeds_to_wrench(u, C)
 
 
-@kernel
+@kernel(inline=True)
 def user_held(fn, t, x_tick, x, ref, u, C, O, dx) -> None:
     """Held evaluation: dxc of ``fn`` on the tick's measurement and reference with the
     states now; its command goes to scratch slots (the held command u stays)."""
@@ -132,7 +132,7 @@ def _call_address(typingctx, addr):
     return types.int32(types.int64), codegen
 
 
-@kernel
+@kernel(inline=True)
 def python_trampoline(t, y, xc, ref, veh, p, u, dxc) -> None:
     """The law protocol for a Python law: copies the inputs into the exchange buffer at
     p[1], calls the callback at p[0], copies the outputs back (NaN if it failed)."""

@@ -75,7 +75,7 @@ METRIC_COLUMNS = (tuple(f"e_{a}_{k}" for a in AXES for k in METRIC_KEYS) + PEAK_
 DEFAULT_CHUNK = 256
 
 
-@kernel(inline=False, parallel=True)
+@kernel(parallel=True)
 def batch_kernel(X0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, ref_kind, RP,
                  limits, t_final, reason, t_end, acc, stats, law) -> None:
     """Run len(X0) closed loops in parallel (``prange``), writing per-run summaries.

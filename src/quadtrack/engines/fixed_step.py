@@ -74,7 +74,7 @@ from ..references import reference_eval
 _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
-@kernel
+@kernel(inline=True)
 def workspace_dims(x0, P, C, RP):
     """(n, npp, ncc, nrp, nring): state, plant, controller and copied reference lengths (a
     large, tabulated reference is read in place: nrp = 0) and the measurement-delay ring
@@ -86,7 +86,7 @@ def workspace_dims(x0, P, C, RP):
             nring)
 
 
-@kernel(inline=False)
+@kernel
 def new_workspace(x0, P, C, RP):
     """(Wk, K, Rb): a zeroed RK4 workspace for this run and its 2-D/3-D views
     (see :func:`workspace_views`)."""
@@ -98,7 +98,7 @@ def new_workspace(x0, P, C, RP):
     return Wk, Wk[4 * n:8 * n].reshape((4, n)), Wk[8 * n:8 * n + 100].reshape((5, 4, 5))
 
 
-@kernel
+@kernel(inline=True)
 def workspace_views(Wk, K, Rb, n, npp, ncc, nrp, nring, RP):
     """The named buffers of the one contiguous RK4 workspace, as views.
 
@@ -127,7 +127,7 @@ def workspace_views(Wk, K, Rb, n, npp, ncc, nrp, nring, RP):
             u_act, s_u, s_w, s_a, nz, ring, Pw, Cw, RPw)
 
 
-@kernel(inline=False)
+@kernel
 def tick_measurement(i, hold_steps, x, P, nz, xm, ring, x_tick) -> None:
     """The measurement the controller gets at a zero-order-hold tick (step i): x plus the
     sensor errors, from ``delay`` ticks ago (the first measurement until then); the
@@ -145,7 +145,7 @@ def tick_measurement(i, hold_steps, x, P, nz, xm, ring, x_tick) -> None:
         x_tick[j] = x[j]
 
 
-@kernel
+@kernel(inline=True)
 def rk4_step(t, h, t_next, i, Wk, K, Rb, n, npp, ncc, nrp, nring, RP, hold, hold_steps, tick,
              ref_ready, measured, plant_model, O, ref_kind, law) -> None:
     """One classical RK4 step of ``h`` from (t, x) into ``xn`` (continuous or ZOH).
@@ -222,7 +222,7 @@ def rk4_step(t, h, t_next, i, Wk, K, Rb, n, npp, ncc, nrp, nring, RP, hold, hold
         xn[j] = x[j] + h / 6.0 * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])
 
 
-@kernel
+@kernel(inline=True)
 def _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind, RP, ref,
             ref_ready, ref_log, t_final, acc, S, settle_tol, wlo, whi) -> None:
     """One logged sample: store it (``store``) and/or stream it into acc/S (``stats``).
@@ -245,7 +245,7 @@ def _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_k
         record_sample(acc, S, t, x, ref_log, u_act, omega, t_final, settle_tol, wlo, whi)
 
 
-@kernel(inline=False, _nrt=False)
+@kernel(_nrt=False)
 def rk4_loop(x0, i0, i_end, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, ref_kind,
              RP, limits, T, X, U, UC, W, ilog0, t_final, acc, S, Wk, K, Rb, progress, law):
     """The fixed-step time loop shared by :func:`rk4_run` and the batch engine.

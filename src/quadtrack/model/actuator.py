@@ -59,7 +59,7 @@ def allocate_speeds_signed(u_cmd, veh_belief, veh_true):
             math.copysign(math.sqrt(abs(s2)), s2), math.copysign(math.sqrt(abs(s3)), s3))
 
 
-@kernel
+@kernel(inline=True)
 def actuate(u_cmd, veh_belief, veh_true, omega_out, u_out) -> None:
     """Commanded wrench → allocation (belief) → rotor speeds (true limits) → the wrench
     the rotors really produce (module docstring). ``omega_out`` reports sign(ω²)·√|ω²|

@@ -80,7 +80,7 @@ def allocate_clip(u0: float, u1: float, u2: float, u3: float, veh, s_lo: float, 
              _clip(s3, s_lo, s_hi)), sat)
 
 
-@kernel(inline=False)
+@kernel
 def desaturate(s0: float, s1: float, s2: float, s3: float, s_lo: float, s_hi: float):
     """Steps (a)-(d) of the module docstring for an exact inverse (s0..s3) outside the box.
 

@@ -160,14 +160,14 @@ def white_noise_sample(seed: int, channel: int, t: float, dt_noise: float) -> fl
     return white_noise_at_index(seed, channel, noise_index(t, dt_noise), dt_noise)
 
 
-@kernel(inline=False)
+@kernel
 def fill_uniform(seed: int, channel: int, start: int, out) -> None:
     """out[i] = uniform(seed, channel, start + i) (tests, vectorised use)."""
     for i in range(out.shape[0]):
         out[i] = uniform(seed, channel, start + i)
 
 
-@kernel(inline=False)
+@kernel
 def fill_normal(seed: int, channel: int, start: int, out) -> None:
     """out[i] = normal(seed, channel, start + i) (tests, vectorised use)."""
     for i in range(out.shape[0]):

@@ -30,7 +30,7 @@ def noise_sources(P) -> bool:
     return dryden or P[P_SENS] > 0.5 or (P[P_MOT] > 0.5 and P[P_MOT + 2] > 0.0)
 
 
-@kernel(inline=False)
+@kernel
 def refresh_noise(i, force, P, nz) -> None:
     """Samples of step i (t = i·dt) into nz where their hold interval starts at step i (or
     always with ``force``: the first step of a segment or of an adaptive interval)."""

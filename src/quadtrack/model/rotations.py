@@ -52,7 +52,7 @@ def body_to_earth(rows, b0: float, b1: float, b2: float):
             r0[2] * b0 + r1[2] * b1 + r2[2] * b2)
 
 
-@kernel(inline=False)
+@kernel
 def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     """R(ε) of eq (3) as a 3×3 array: earth → body (ZYX sequence)."""
     rows = rotation_rows(phi, theta, psi)
@@ -95,7 +95,7 @@ def euler_rate_matrix_inv(phi: float, theta: float) -> np.ndarray:
     return Wi
 
 
-@kernel
+@kernel(inline=True)
 def attitude_trig(phi: float, theta: float, psi: float):
     """(sφ, cφ, sθ, cθ, sψ, cψ): computed once per evaluation and passed to the ``*_t``
     functions, so the hot path takes each sine and cosine once."""

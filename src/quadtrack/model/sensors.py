@@ -131,7 +131,7 @@ class SensorModel:
         return a
 
 
-@kernel(inline=False)
+@kernel
 def pair_error(params, seed: int, i: int, tick: int):
     """Errors of plant states i and i + 1 (i even) at control tick ``tick``:
     b + σ·(the two normals of :func:`~.noise.normal_pair` (seed, CHANNEL_SENSORS + i, tick)).
@@ -189,7 +189,7 @@ def delay_periods(params) -> int:
     return int(params[S_DELAY])
 
 
-@kernel(inline=False)
+@kernel
 def measurement_errors(params, tick0: int, n: int):
     """(n, 12) errors of ticks tick0 … tick0 + n − 1 (tests and analysis)."""
     out = np.empty((n, NPLANT))

@@ -482,7 +482,7 @@ def wind_velocity(t: float, x, params):
     return (wn + tn, we + te, wd + td)
 
 
-@kernel(inline=False)
+@kernel
 def simulate_dryden(params, seed: int, dt: float, n: int, stationary_start: bool = True):
     """Integrate the Dryden filter alone with classical RK4, step dt [s], n steps.
 
