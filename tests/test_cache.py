@@ -84,3 +84,25 @@ def test_unhashed_subpackages_hold_no_compiled_code():
         for sub in UNHASHED:
             assert f"from .{sub}" not in text and f"from ..{sub}" not in text \
                 and f"quadtrack.{sub}" not in text, (p, sub)
+
+
+def test_compile_notice_says_it_when_numba_compiles_and_only_then(capsys):
+    """The notice follows numba's own compile events: a cache miss is announced once, a
+    function already compiled is not (whatever law or model the scenario flies)."""
+    from numba import njit
+
+    from quadtrack._cache import NOTICE, compile_notice
+
+    @njit
+    def twice(v):  # a fresh function: its first call compiles
+        return 2.0 * v
+
+    with compile_notice():
+        assert twice(1.5) == 3.0
+        assert twice(2.5) == 5.0  # same signature: no second compile, no second notice
+    assert capsys.readouterr().err.count(NOTICE) == 1
+    with compile_notice():
+        assert twice(4.0) == 8.0  # compiled already
+    assert NOTICE not in capsys.readouterr().err
+    assert twice(3) == 6  # a compile outside the block says nothing
+    assert NOTICE not in capsys.readouterr().err

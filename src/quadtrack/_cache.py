@@ -119,21 +119,27 @@ def _install_locator(path: str) -> None:
     classes.insert(0, QuadtrackCacheLocator)
 
 
-def is_compiled(*names: str) -> bool:
-    """True if the disk cache holds every named function ('fixed_step.rk4_loop', …)."""
-    from . import NUMBA_CACHE_DIR
-
-    if not NUMBA_CACHE_DIR:
-        return False
-    root = Path(NUMBA_CACHE_DIR)
-    return all(any(root.glob(f"*/{n}-*.nbi")) for n in names)
+NOTICE = ("quadtrack: compiling the simulator for this scenario (first run only, about half "
+          "a minute per control law) ...")
 
 
 @contextlib.contextmanager
-def compile_notice(*names: str) -> Iterator[None]:
-    """Say once on stderr that the simulator compiles, when its machine code is not cached
-    yet (first run after installing or editing quadtrack)."""
-    if not is_compiled(*(names or ("fixed_step.rk4_loop",))):
-        print("quadtrack: compiling the simulator (first run only, about a minute) ...",
-              file=sys.stderr, flush=True)
-    yield
+def compile_notice() -> Iterator[None]:
+    """Inside the block, say once on stderr when numba starts compiling (a cache miss: the
+    first run after installing or editing quadtrack, or a law or model not flown before);
+    code loaded from the cache says nothing."""
+    from numba.core import event
+
+    class Notice(event.Listener):
+        said = False
+
+        def on_start(self, ev) -> None:
+            if not self.said:
+                self.said = True
+                print(NOTICE, file=sys.stderr, flush=True)
+
+        def on_end(self, ev) -> None:
+            pass
+
+    with event.install_listener("numba:compile", Notice()):
+        yield

@@ -318,7 +318,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
             write_csv_rows(fh, tab, header=lo == 0)
             fh.flush()
 
-        with compile_notice("batch.batch_kernel"):
+        with compile_notice():
             res = run_batch(scen, keep_series=range(spec["keep"]),
                             progress=not args.no_progress, chunk=args.chunk,
                             params={f: np.asarray(v) for f, v in values.items()},

@@ -233,7 +233,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
           + (f" on {client.scheduler.address}" if client is not None else ""), file=sys.stderr)
     t0 = time.perf_counter()
     try:
-        with compile_notice("batch.batch_kernel"):
+        with compile_notice():
             res = run_sweep(design, base, args.out, chunk=opts["chunk"], resume=args.resume,
                             client=client, progress=not args.no_progress, force=args.force,
                             name=name, figures=not args.no_figures, metric=opts["metric"],

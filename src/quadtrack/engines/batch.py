@@ -180,6 +180,15 @@ def _run_chunk(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
     return reason, t_end, acc, stats
 
 
+def _compile_law(arrs: dict[str, np.ndarray], law) -> None:
+    """Compile (or load from the cache) the batch kernel for ``law`` with a zero-step run of
+    the chunk's first scenario, so compile time never counts as run time (the progress bar's
+    rate, a chunk's timing)."""
+    one = {k: v[:1].copy() for k, v in arrs.items()}
+    one["nsteps"][:] = 0
+    _run_chunk(one, law)
+
+
 def _serial_summary(s) -> tuple[int, float, np.ndarray, np.ndarray]:
     """(reason, t_end, acc, stats) of one scenario run on its own: on the adaptive engine
     (its own choice), or a law that calls Python on the RK4 engine."""
@@ -373,6 +382,7 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
         from tqdm import tqdm
 
         bar = tqdm(total=n, unit="run", desc="batch", leave=True)
+    ready: set[str] = set()  # laws whose batch kernel this call has compiled or loaded
     try:
         with _interrupt.deferred():
             lo = 0
@@ -404,6 +414,14 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
                         laws[law.key] = law
                 for key, compiled in groups.items():
                     arrs = pack([batch_runs[k] for k in compiled])
+                    if key not in ready:  # compile first, then restart the bar's clock
+                        if bar is not None:
+                            bar.set_description(f"batch (loading the {key} kernel)")
+                        _compile_law(arrs, laws[key])
+                        ready.add(key)
+                        if bar is not None:
+                            bar.set_description("batch")
+                            bar.unpause()
                     rs, te, ac, st = _run_chunk(arrs, laws[key])
                     idx = lo + np.array(compiled)
                     reason[idx], t_end[idx], acc[idx], stats[idx] = rs, te, ac, st
