@@ -122,6 +122,14 @@ def reference_eval(kind: int, rp, t: float, out) -> None:
 
 
 @kernel
+def reference_eval_call(kind: int, rp, t: float, out) -> None:
+    """:func:`reference_eval` as a real call: for the engines' cold paths (the initial
+    state, a logged sample, a zero-order-hold domain check), where inlining it would only
+    cost compile time."""
+    reference_eval(kind, rp, t, out)
+
+
+@kernel
 def reference_eval_many(kind: int, rp, t, out) -> None:
     """Vectorised :func:`reference_eval` over an array of times; out has shape (n, 4, 5)."""
     for i in range(t.shape[0]):

@@ -567,7 +567,7 @@ class PaperController(Controller):
         return {"name": self.name, "gains": asdict(self.gains), "options": self.options.as_dict()}
 
 
-@kernel(inline=True)
+@kernel
 def paper_law_output(t, y, ty, ref, C, O, u, dx) -> None:
     """The paper's law for the engines (:mod:`.registry`): eqs (11)-(12), (14), (16) on the
     measurement without ż; ẑ2, σ11, σ12 and the rejection states into dx[IXC:]."""
@@ -575,7 +575,7 @@ def paper_law_output(t, y, ty, ref, C, O, u, dx) -> None:
                                     u))
 
 
-@kernel(inline=True)
+@kernel
 def paper_law_held(t, x_tick, x, ref, u, C, O, dx) -> None:
     """Estimator (12) and rejection states under zero-order hold: measurement and controller
     states of the tick, the controller's own states now (:func:`paper_state_derivative`)."""

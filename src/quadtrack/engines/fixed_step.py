@@ -68,7 +68,7 @@ from ..layout import (
 )
 from ..model.noise_inputs import noise_sources, refresh_noise
 from ..model.sensors import S_DELAY
-from ..references import reference_eval
+from ..references import reference_eval, reference_eval_call
 
 #: Classical RK4 tableau: stage times c and the stage weights of the final sum.
 _RK4_C = (0.0, 0.5, 0.5, 1.0)
@@ -241,7 +241,7 @@ def _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_k
         if ref_ready:  # continuous control: ref(t) is already in the sample buffer
             ref_log = ref
         else:
-            reference_eval(ref_kind, RP, t, ref_log)
+            reference_eval_call(ref_kind, RP, t, ref_log)
         record_sample(acc, S, t, x, ref_log, u_act, omega, t_final, settle_tol, wlo, whi)
 
 
@@ -299,7 +299,7 @@ def rk4_loop(x0, i0, i_end, dt, nsteps, hold_steps, log_every, plant_model, P, C
     noisy = noise_sources(P)
     reason = STOP_NONE
     if i0 == 0:  # the initial state (later segments start from a state already checked)
-        reference_eval(ref_kind, RPw, 0.0, s_ref)
+        reference_eval_call(ref_kind, RPw, 0.0, s_ref)
         reason = domain_check(x, s_ref, limits)
     ilog = ilog0
     i = i0
@@ -327,7 +327,7 @@ def rk4_loop(x0, i0, i_end, dt, nsteps, hold_steps, log_every, plant_model, P, C
             st = cmd
             if st == STOP_NONE:
                 if hold and check_position:
-                    reference_eval(ref_kind, RPw, t_next, s_ref)
+                    reference_eval_call(ref_kind, RPw, t_next, s_ref)
                     st = domain_check(xn, s_ref, limits)
                 else:  # continuous: the last stage evaluated ref(t + h)
                     st = domain_check(xn, ref_next, limits)
