@@ -106,3 +106,33 @@ def test_compile_notice_says_it_when_numba_compiles_and_only_then(capsys):
     assert NOTICE not in capsys.readouterr().err
     assert twice(3) == 6  # a compile outside the block says nothing
     assert NOTICE not in capsys.readouterr().err
+
+
+def test_an_ideal_run_compiles_no_optional_model(tmp_path):
+    """Compile only what the scenario flies: with a cold cache, the paper's ideal run
+    compiles neither the motors, the environment (wind, aerodynamics, disturbances), the
+    sensors nor the noise inputs, and not the other control laws."""
+    env = {**os.environ, "QUADTRACK_NUMBA_CACHE": str(tmp_path / "c")}
+    code = """
+from numba.core import event
+import quadtrack as qt
+compiled = set()
+class L(event.Listener):
+    def on_start(self, ev):
+        f = ev.data["dispatcher"].py_func
+        compiled.add(f.__module__ + "." + f.__qualname__)
+    def on_end(self, ev):
+        pass
+with event.install_listener("numba:compile", L()):
+    res = qt.simulate(qt.Scenario.paper(duration=0.01))
+assert res.status_name == "completed", res.status_name
+print(" ".join(sorted(compiled)))
+"""
+    got = set(_python(code, env))
+    assert "quadtrack.engines.fixed_step.rk4_loop" in got
+    assert "quadtrack.controllers.paper.paper_law_output" in got
+    for name in ("closedloop.motor_side", "closedloop.environment", "closedloop.measurement",
+                 "model.noise_inputs.refresh_noise", "engines.fixed_step.tick_measurement",
+                 "model.wind.dryden_derivative", "model.aerodynamics.aero_wrench"):
+        assert "quadtrack." + name not in got, name
+    assert not [g for g in got if ".geometric." in g or ".pid." in g or ".fullstate." in g]

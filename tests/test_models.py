@@ -17,6 +17,7 @@ from quadtrack.layout import IDRY, IMOT, NNZ, P_SENS, P_WIND, V_WMAX, V_WMIN
 from quadtrack.model.actuator import allocate_speeds_signed
 from quadtrack.model.aerodynamics import AeroParams
 from quadtrack.model.disturbances import Disturbance, DisturbanceProfile
+from quadtrack.model.flown import Flown
 from quadtrack.model.motors import MotorModel
 from quadtrack.model.sensors import NSENSOR, SensorModel, measurement_error
 from quadtrack.model.wind import (
@@ -114,7 +115,7 @@ def _controller_at(sc: qt.Scenario, t: float, x_meas: np.ndarray) -> np.ndarray:
     u, w, ua, dx = np.empty(4), np.empty(4), np.empty(4), np.empty(n)
     loop_call(MODE_FRESH, float(t), x_meas.copy(), x_meas.copy(), False, True, x_meas.copy(),
               True, rk, RP, np.empty((4, 5)), pm, P, C, O, np.zeros(NNZ), u, w, ua, dx,
-              sc.controller.law)
+              sc.controller.law, Flown.of(P))
     return u
 
 

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import math
 
+from numba.extending import overload
+
 from .controllers.registry import law_held, law_output
 from .jit import kernel
 from .layout import (
@@ -73,6 +75,7 @@ from .layout import (
 from .model.actuator import actuate, allocate_speeds_signed
 from .model.aerodynamics import NAERO, aero_wrench
 from .model.disturbances import NDIST, disturbance_at
+from .model.flown import Flown, FlownType
 from .model.motors import motor_command, motor_derivative
 from .model.rotations import attitude_trig, body_to_earth, earth_to_body, rotation_rows_t
 from .model.rotors import wrench_from_squared_speeds_scalar
@@ -86,25 +89,26 @@ MODE_HELD = 1  # zero-order hold: command held, controller states integrate the 
 
 @kernel
 def loop_call(mode, t, x, xm, measure_now, measured, x_tick, eval_ref, ref_kind, RP, ref,
-              plant_model, P, C, O, nz, u_cmd, omega, u_act, dx, law) -> None:
+              plant_model, P, C, O, nz, u_cmd, omega, u_act, dx, law, flown) -> None:
     """:func:`loop_eval` as one compiled entry point for callers in Python (the adaptive
     engine): optionally evaluates the reference into ``ref`` first (``eval_ref``) and fills
     the measurement ``xm`` from x (``measure_now``). One entry point, compiled once."""
     if eval_ref:
         reference_eval(ref_kind, RP, t, ref)
     if measure_now:
-        measurement(x, nz, xm)
+        sensor_read(flown, x, nz, xm)
     loop_eval(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u_cmd, omega,
-              u_act, dx, law)
+              u_act, dx, law, flown)
 
 
 def closed_loop_eval(t, x, xm, plant_model, P, C, O, ref_kind, RP, nz, ref, u_cmd, omega,
-                     u_act, dx, law) -> None:
+                     u_act, dx, law, flown=None) -> None:
     """ẋ of the full closed loop at (t, x) under continuous control; also fills ref, u_cmd,
     omega and u_act (``xm``: scratch for the measurement when sensors are on)."""
     measured = bool(P[P_SENS] > 0.5)
     loop_call(MODE_FRESH, float(t), x, xm, measured, measured, x, True, ref_kind, RP, ref,
-              plant_model, P, C, O, nz, u_cmd, omega, u_act, dx, law)
+              plant_model, P, C, O, nz, u_cmd, omega, u_act, dx, law,
+              Flown.of(P) if flown is None else flown)
 
 
 @kernel
@@ -119,7 +123,7 @@ def measurement(x, nz, xm) -> None:
 
 @kernel(inline=True)
 def loop_eval(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u_cmd, omega,
-              u_act, dx, law) -> None:
+              u_act, dx, law, flown) -> None:
     """ẋ of the closed loop at (t, x), every path through one call of each piece (each is
     inlined once, which keeps compile time down).
 
@@ -146,24 +150,82 @@ def loop_eval(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u
         law_output(law, t, y, ty, ref, C, O, u_cmd, dx)
     else:
         law_held(law, t, x_tick, x, ref, u_cmd, C, O, dx)
-    plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx)
+    plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx, flown)
 
 
 @kernel(inline=True)
-def plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx) -> None:
+def plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx, flown) -> None:
     """Command → produced wrench → environment → ẋ of the plant and model states.
 
     ``fresh``: compute the instantaneous actuator chain (the controller was just evaluated);
     under zero-order hold without motors the held u_act and omega are used as they are.
-    With motors the produced wrench always follows the motor states."""
-    if P[P_MOT] > 0.5:
-        motor_side(x, P, C, nz, u_cmd, omega, u_act, dx)
-    elif fresh:
-        actuate(u_cmd, C, P, omega, u_act)  # C starts with the belief vehicle block
-    fe, mb = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-    if P[P_WIND] + P[P_AERO] + P[P_DIST] > 0.5:
-        fe, mb = environment(t, x, tr, omega, P, nz, dx)
+    With motors the produced wrench always follows the motor states. ``flown``
+    (:class:`~quadtrack.model.flown.Flown`) selects at compile time what is compiled."""
+    actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx)
+    fe, mb = environment_forces(flown, t, x, tr, omega, P, nz, dx)
     plant_derivative_t(plant_model, x, tr, u_act, P, fe, mb, dx)
+
+
+def actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx) -> None:  # pragma: no cover
+    """The motor lags (:func:`motor_side`) if ``flown`` flies motors, else, on a fresh
+    evaluation, the instantaneous chain (:func:`~quadtrack.model.actuator.actuate`)."""
+    raise NotImplementedError("compiled code only")
+
+
+@overload(actuator_chain, inline="always")
+def _actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx):
+    if not isinstance(flown, FlownType):
+        return None
+    if flown.flown.motors:  # compiled with motors; P says whether this run has them
+        def impl(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx):
+            if P[P_MOT] > 0.5:
+                motor_side(x, P, C, nz, u_cmd, omega, u_act, dx)
+            elif fresh:
+                actuate(u_cmd, C, P, omega, u_act)
+    else:
+        def impl(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx):
+            if fresh:
+                actuate(u_cmd, C, P, omega, u_act)  # C starts with the belief vehicle block
+    return impl
+
+
+def environment_forces(flown, t, x, tr, omega, P, nz, dx):  # pragma: no cover
+    """(earth-frame force, body moment) of :func:`environment` if ``flown`` flies wind,
+    aerodynamics or disturbances, else zeros (and nothing of it is compiled)."""
+    raise NotImplementedError("compiled code only")
+
+
+@overload(environment_forces, inline="always")
+def _environment_forces(flown, t, x, tr, omega, P, nz, dx):
+    if not isinstance(flown, FlownType):
+        return None
+    if flown.flown.environment:
+        def impl(flown, t, x, tr, omega, P, nz, dx):
+            if P[P_WIND] + P[P_AERO] + P[P_DIST] > 0.5:
+                return environment(t, x, tr, omega, P, nz, dx)
+            return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    else:
+        def impl(flown, t, x, tr, omega, P, nz, dx):
+            return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    return impl
+
+
+def sensor_read(flown, x, nz, xm) -> None:  # pragma: no cover
+    """:func:`measurement` if ``flown`` flies sensor errors, else nothing."""
+    raise NotImplementedError("compiled code only")
+
+
+@overload(sensor_read, inline="always")
+def _sensor_read(flown, x, nz, xm):
+    if not isinstance(flown, FlownType):
+        return None
+    if flown.flown.sensors:
+        def impl(flown, x, nz, xm):
+            measurement(x, nz, xm)
+    else:
+        def impl(flown, x, nz, xm):
+            pass
+    return impl
 
 
 @kernel

@@ -32,6 +32,7 @@ from .layout import (
     STOP_RUNNING,
     STOP_STATUS,
 )
+from .model.flown import Flown
 from .model.noise_inputs import refresh_noise
 from .simulation import InitialState, Scenario
 from .validation import ConfigError
@@ -123,7 +124,7 @@ class Simulator:
             self._x0, self._i, self._i + sc.hold_steps, sc.dt, sc.n_steps, sc.hold_steps, 1,
             self._pm, self._P, self._C, self._O, self._rk, self._RP, sc.limits, np.zeros(0),
             empty, empty, empty, empty, 0, sc.duration, np.zeros((0, NACC)), new_stats(),
-            self._Wk, self._K, self._Rb, np.zeros(4), self._law)
+            self._Wk, self._K, self._Rb, np.zeros(4), self._law, Flown.of(self._P))
         self._i = int(i)
         if reason != STOP_RUNNING:
             self._status = STATUS_NAMES[STOP_STATUS[int(reason)]] if reason != STOP_NONE \

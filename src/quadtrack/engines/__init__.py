@@ -18,6 +18,7 @@ import numpy as np
 from .. import _interrupt
 from ..analysis import NACC, new_stats
 from ..layout import STOP_INTERRUPT, STOP_NONE, STOP_RUNNING, STOP_STATUS
+from ..model.flown import Flown
 from ..results import SimulationResult
 from .adaptive import adaptive_run
 from .fixed_step import log_rows, new_workspace, rk4_loop
@@ -76,7 +77,7 @@ def command_at(scenario, x0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.
     Wk, K, Rb = new_workspace(x0, P, C, RP)
     rk4_loop(x0.copy(), 0, 0, scenario.dt, 0, scenario.hold_steps, 1, scenario.plant_code, P,
              C, O, rk, RP, scenario.limits, T, X, U, UC, W, 0, scenario.duration,
-             np.zeros((0, NACC)), new_stats(), Wk, K, Rb, np.zeros(4), law)
+             np.zeros((0, NACC)), new_stats(), Wk, K, Rb, np.zeros(4), law, Flown.of(P))
     return UC[0], W[0]
 
 
@@ -141,6 +142,7 @@ def run_rk4(scenario, *, force: bool = False,
     acc, S = np.zeros((4, NACC)), new_stats()
     Wk, K, Rb = new_workspace(x0, P, C, RP)
     progress = np.zeros(4)
+    flown = Flown.of(P)
     stream = _Stream(sink, max(1, math.ceil((n // every + 1) / STREAM_KEEP_ROWS)),
                      x0.shape[0]) if sink else None
     i, ilog, reason = 0, 0, STOP_RUNNING
@@ -151,7 +153,7 @@ def run_rk4(scenario, *, force: bool = False,
                                           scenario.hold_steps, every, pm, P, C, O, rk, RP,
                                           scenario.limits, T, X, U, UC, W,
                                           0 if stream else ilog, scenario.duration, acc, S,
-                                          Wk, K, Rb, progress, law)
+                                          Wk, K, Rb, progress, law, flown)
             if stream:
                 stream.flush(T, X, U, UC, W, ilog)
             if reason == STOP_RUNNING and _interrupt.requested():

@@ -56,6 +56,7 @@ from ..layout import (
     STOP_SPEED,
     STOP_STATE_NONFINITE,
 )
+from ..model.flown import Flown
 from ..model.noise_inputs import noise_sources, refresh_noise
 from ..model.sensors import S_DELAY
 from ..model.wind import D_ON
@@ -85,6 +86,7 @@ class _Loop:
         self.u_cmd, self.omega, self.u_act = np.empty(4), np.empty(4), np.empty(4)
         self.xm = np.empty(n)
         self.nz = np.zeros(NNZ)
+        self.flown = Flown.of(self.args[1])  # the optional models flown (compile-time)
         self.evals = 0
 
     def set_noise(self, i: int) -> None:
@@ -101,7 +103,7 @@ class _Loop:
         measured = bool(P[P_SENS] > 0.5)
         loop_call(MODE_FRESH, float(t), x, self.xm, measured, measured, x, True, rk, RP,
                   self.ref, pm, P, C, O, self.nz, self.u_cmd, self.omega, self.u_act, dx,
-                  self.law)
+                  self.law, self.flown)
 
     def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
         """ẋ of the closed loop (continuous control); stops on a non-finite ẋ or command."""
@@ -120,7 +122,7 @@ class _Loop:
         pm, P, C, O, rk, RP = self.args
         ua, om = ua.copy(), om.copy()
         loop_call(MODE_HELD, float(t), x, x_tick, False, False, x_tick, False, rk, RP, ref, pm,
-                  P, C, O, self.nz, uc, om, ua, dx, self.law)
+                  P, C, O, self.nz, uc, om, ua, dx, self.law, self.flown)
         return dx, ua, om
 
     def held_rhs(self, x_tick, ref, uc, ua, om):
@@ -341,7 +343,7 @@ def _sample_at(loop: _Loop, t, x, x_tick):
     ref = loop.reference(t)
     uc, om, ua = np.empty(4), np.empty(4), np.empty(4)
     loop_call(MODE_FRESH, float(t), x, x_tick, False, bool(P[P_SENS] > 0.5), x_tick, False, rk,
-              RP, ref, pm, P, C, O, loop.nz, uc, om, ua, dx, loop.law)
+              RP, ref, pm, P, C, O, loop.nz, uc, om, ua, dx, loop.law, loop.flown)
     return ref, uc, om, ua
 
 

@@ -64,6 +64,7 @@ from ..layout import (
     STOP_INTERRUPT,
     STOP_STATUS,
 )
+from ..model.flown import Flown
 from ..results import SimulationResult
 from ..validation import ConfigError
 from .fixed_step import new_workspace, rk4_loop
@@ -77,7 +78,7 @@ DEFAULT_CHUNK = 256
 
 @kernel(parallel=True)
 def batch_kernel(X0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, ref_kind, RP,
-                 limits, t_final, reason, t_end, acc, stats, law) -> None:
+                 limits, t_final, reason, t_end, acc, stats, law, flown) -> None:
     """Run len(X0) closed loops in parallel (``prange``), writing per-run summaries.
 
     Inputs, one row per run: X0 (N, NX), dt, t_final (N,), nsteps, hold_steps,
@@ -102,7 +103,7 @@ def batch_kernel(X0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
         _, rs, te, _ = rk4_loop(x0, 0, nsteps[r], dt[r], nsteps[r], hold_steps[r], log_every[r],
                                 plant_model[r], P[r], C[r], O[r], ref_kind[r], RP[r], lim, no_t,
                                 no_x, no_x, no_x, no_x, 0, t_final[r], acc_r, S_r, Wk, K, Rb,
-                                progress, law)
+                                progress, law, flown)
         acc[r] = acc_r
         stats[r] = S_r
         reason[r] = rs
@@ -167,7 +168,8 @@ def pack(scenarios: Sequence) -> dict[str, np.ndarray]:
 
 
 def _run_chunk(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
-    """(reason, t_end, acc, stats) of the packed runs of one law, in parallel."""
+    """(reason, t_end, acc, stats) of the packed runs of one law, in parallel (compiled for
+    the optional models any of them flies)."""
     n = arrs["X0"].shape[0]
     reason = np.empty(n, dtype=np.int64)
     t_end = np.empty(n)
@@ -176,7 +178,8 @@ def _run_chunk(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
     # load balance: numba's TBB layer (quadtrack._threads) steals work between threads
     batch_kernel(arrs["X0"], arrs["dt"], arrs["nsteps"], arrs["hold_steps"], arrs["log_every"],
                  arrs["plant_model"], arrs["P"], arrs["C"], arrs["O"], arrs["ref_kind"],
-                 arrs["RP"], arrs["limits"], arrs["t_final"], reason, t_end, acc, stats, law)
+                 arrs["RP"], arrs["limits"], arrs["t_final"], reason, t_end, acc, stats, law,
+                 Flown.union(arrs["P"]))
     return reason, t_end, acc, stats
 
 
@@ -382,7 +385,7 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
         from tqdm import tqdm
 
         bar = tqdm(total=n, unit="run", desc="batch", leave=True)
-    ready: set[str] = set()  # laws whose batch kernel this call has compiled or loaded
+    ready: set[tuple[str, str]] = set()  # (law, models) kernels compiled or loaded
     try:
         with _interrupt.deferred():
             lo = 0
@@ -409,14 +412,15 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
                     law = controller_law(s.controller)
                     if s.engine != "rk4" or getattr(s.controller, "calls_python", False):
                         serial.append(k)
-                    else:
-                        groups.setdefault(law.key, []).append(k)
-                        laws[law.key] = law
+                    else:  # one compiled loop per law and per set of optional models
+                        key = (law.key, Flown.of(s.plant_array()).key)
+                        groups.setdefault(key, []).append(k)
+                        laws[key] = law
                 for key, compiled in groups.items():
                     arrs = pack([batch_runs[k] for k in compiled])
                     if key not in ready:  # compile first, then restart the bar's clock
                         if bar is not None:
-                            bar.set_description(f"batch (loading the {key} kernel)")
+                            bar.set_description(f"batch (loading the {key[0]} kernel)")
                         _compile_law(arrs, laws[key])
                         ready.add(key)
                         if bar is not None:

@@ -41,6 +41,7 @@ kernel, exact on the RK4 stage grid; see :func:`quadtrack.engines.compiled_refer
 from __future__ import annotations
 
 import numpy as np
+from numba.extending import overload
 
 from ..analysis import record_sample
 from ..closedloop import (
@@ -50,6 +51,7 @@ from ..closedloop import (
     domain_check,
     loop_eval,
     measurement,
+    sensor_read,
 )
 from ..jit import kernel
 from ..layout import (
@@ -66,7 +68,8 @@ from ..layout import (
     V_WMAX,
     V_WMIN,
 )
-from ..model.noise_inputs import noise_sources, refresh_noise
+from ..model.flown import FlownType
+from ..model.noise_inputs import noise_refresh, noise_sources
 from ..model.sensors import S_DELAY
 from ..references import reference_eval, reference_eval_call
 
@@ -145,9 +148,33 @@ def tick_measurement(i, hold_steps, x, P, nz, xm, ring, x_tick) -> None:
         x_tick[j] = x[j]
 
 
+def sensor_tick(flown, measured, i, hold_steps, x, P, nz, xm, ring, x_tick) -> None:
+    """The zero-order-hold tick's measurement into x_tick: :func:`tick_measurement` if the
+    run measures with sensor errors (only compiled if ``flown`` flies them), else x."""
+    raise NotImplementedError("compiled code only")
+
+
+@overload(sensor_tick, inline="always")
+def _sensor_tick(flown, measured, i, hold_steps, x, P, nz, xm, ring, x_tick):
+    if not isinstance(flown, FlownType):
+        return None
+    if flown.flown.sensors:
+        def impl(flown, measured, i, hold_steps, x, P, nz, xm, ring, x_tick):
+            if measured:
+                tick_measurement(i, hold_steps, x, P, nz, xm, ring, x_tick)
+            else:  # element-wise copies: slice assignment would need the allocator
+                for j in range(x.shape[0]):
+                    x_tick[j] = x[j]
+    else:
+        def impl(flown, measured, i, hold_steps, x, P, nz, xm, ring, x_tick):
+            for j in range(x.shape[0]):
+                x_tick[j] = x[j]
+    return impl
+
+
 @kernel(inline=True)
 def rk4_step(t, h, t_next, i, Wk, K, Rb, n, npp, ncc, nrp, nring, RP, hold, hold_steps, tick,
-             ref_ready, measured, plant_model, O, ref_kind, law) -> None:
+             ref_ready, measured, plant_model, O, ref_kind, law, flown) -> None:
     """One classical RK4 step of ``h`` from (t, x) into ``xn`` (continuous or ZOH).
 
     All buffers live in the workspace ``Wk`` (:func:`workspace_views`; RP is the
@@ -195,16 +222,12 @@ def rk4_step(t, h, t_next, i, Wk, K, Rb, n, npp, ncc, nrp, nring, RP, hold, hold
                 elif stage != 2:  # stages 2 and 3 share the time t + h/2: one evaluation
                     reference_eval(ref_kind, RP, ts, rb)
                 if hold:  # the tick's measurement (with sensor errors and delay) is held
-                    if measured:
-                        tick_measurement(i, hold_steps, x, P, nz, xm, ring, x_tick)
-                    else:  # element-wise copies: slice assignment would need the allocator
-                        for j in range(n):
-                            x_tick[j] = x[j]
+                    sensor_tick(flown, measured, i, hold_steps, x, P, nz, xm, ring, x_tick)
                     for a_ in range(ref.shape[0]):
                         for k in range(ref.shape[1]):
                             ref_tick[a_, k] = ref[a_, k]
                 elif measured:
-                    measurement(xs, nz, xm)
+                    sensor_read(flown, xs, nz, xm)
                 mode, ym, rr = MODE_FRESH, (x_tick if hold else xm), rb
             else:
                 if stage == 0:
@@ -217,7 +240,7 @@ def rk4_step(t, h, t_next, i, Wk, K, Rb, n, npp, ncc, nrp, nring, RP, hold, hold
                 ub = u_cmd
                 mode, ym, rr = MODE_HELD, x_tick, ref_tick
             loop_eval(mode, ts, xs, ym, measured, x_tick, rr, plant_model, P, C, O, nz, ub, wb,
-                      ab, kd, law)
+                      ab, kd, law, flown)
     for j in range(n):
         xn[j] = x[j] + h / 6.0 * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])
 
@@ -247,7 +270,8 @@ def _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_k
 
 @kernel(_nrt=False)
 def rk4_loop(x0, i0, i_end, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, ref_kind,
-             RP, limits, T, X, U, UC, W, ilog0, t_final, acc, S, Wk, K, Rb, progress, law):
+             RP, limits, T, X, U, UC, W, ilog0, t_final, acc, S, Wk, K, Rb, progress, law,
+             flown):
     """The fixed-step time loop shared by :func:`rk4_run` and the batch engine.
 
     Runs steps i0, i0 + 1, … (t = i·dt) from the state x0 at step i0, up to the end of the
@@ -316,11 +340,11 @@ def rk4_loop(x0, i0, i_end, dt, nsteps, hold_steps, log_every, plant_model, P, C
         tick = hold and i % hold_steps == 0
         ref_ready = not hold and i > i0  # the previous step's last stage evaluated ref(t)
         if noisy:  # a new hold interval of a random input (or the first step of a segment)
-            refresh_noise(i, i == i0, Pw, nz)
+            noise_refresh(flown, i, i == i0, Pw, nz)
         # one call site (the step is inlined once); on the final pass it only fills the
         # sample buffers at (t, x) and xn is discarded
         rk4_step(t, h, t_next, i, Wk, K, Rb, n, npp, ncc, nrp, nring, RP, hold, hold_steps,
-                 tick, ref_ready, measured, plant_model, O, ref_kind, law)
+                 tick, ref_ready, measured, plant_model, O, ref_kind, law, flown)
         st = STOP_NONE
         cmd = command_check(u_cmd)
         if not final:

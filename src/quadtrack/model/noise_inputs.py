@@ -11,8 +11,11 @@ adaptive engine between two interval boundaries, see exactly the same samples.
 
 from __future__ import annotations
 
+from numba.extending import overload
+
 from ..jit import kernel
 from ..layout import NNZ, NZ_DRY, NZ_MOT, NZ_SENS, P_MOT, P_SENS, P_STEPS, P_WIND
+from .flown import FlownType
 from .noise import normal
 from .sensors import NSENSOR, measurement_error
 from .wind import D_ON, D_SEED, NWIND, dryden_noise_at_index
@@ -50,6 +53,24 @@ def refresh_noise(i, force, P, nz) -> None:
             o = k - k  # a run-time 0: literal channels would compile normal() four times
             for j in range(4):
                 nz[NZ_MOT + j] = normal(seed, CHANNEL_MOTORS + o + j, k)
+
+
+def noise_refresh(flown, i, force, P, nz) -> None:  # pragma: no cover
+    """:func:`refresh_noise` if ``flown`` flies a random input, else nothing (not compiled)."""
+    raise NotImplementedError("compiled code only")
+
+
+@overload(noise_refresh, inline="always")
+def _noise_refresh(flown, i, force, P, nz):
+    if not isinstance(flown, FlownType):
+        return None
+    if flown.flown.noise:
+        def impl(flown, i, force, P, nz):
+            refresh_noise(i, force, P, nz)
+    else:
+        def impl(flown, i, force, P, nz):
+            pass
+    return impl
 
 
 def empty_noise():

@@ -1,0 +1,91 @@
+"""Which optional models a run flies, as a compile-time argument of the engines.
+
+The true-plant array ``P`` switches each model on or off at run time
+(:mod:`quadtrack.layout`); :class:`Flown` carries the same switches as a *type*, so the
+compiled loop of an ideal run contains no motor, environment, sensor or noise code at all
+(it is not even compiled), and a run with motors compiles the motor chain only. The
+engines pass ``Flown.of(P)`` next to the control law; numba compiles (and caches) the loop
+once per law and per combination flown.
+
+In compiled code the switches are read through overloads that pick an implementation from
+the type (the closed loop's dispatchers :func:`~quadtrack.closedloop.actuator_chain`,
+:func:`~quadtrack.closedloop.environment_forces`, …). A switch on means the code is
+compiled; whether a given run uses it is still its ``P`` flag, so one loop compiled for the
+union of several runs' switches (:meth:`Flown.union`) flies each of them exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import types
+from numba.extending import NativeValue, models, register_model, typeof_impl, unbox
+
+from ..layout import P_AERO, P_DIST, P_MOT, P_SENS, P_STEPS, P_WIND
+from .wind import D_ON
+
+#: The switches, in the order of the type's key.
+SWITCHES = ("motors", "environment", "sensors", "noise")
+
+
+@dataclass(frozen=True)
+class Flown:
+    """The optional models of a run: motor lags, environment (wind, aerodynamics,
+    time-varying disturbances), sensor errors, random inputs (turbulence forcing, sensor
+    and motor noise)."""
+
+    motors: bool = False
+    environment: bool = False
+    sensors: bool = False
+    noise: bool = False
+
+    @classmethod
+    def of(cls, P) -> Flown:
+        """The switches of the true-plant array P (the flags its model blocks carry)."""
+        P = np.asarray(P, dtype=float)
+        if P.shape[0] <= P_STEPS:
+            return cls()
+        motors = bool(P[P_MOT] > 0.5)
+        dryden = bool(P[P_WIND] > 0.5 and P[P_WIND + 1 + D_ON] > 0.5)
+        sensors = bool(P[P_SENS] > 0.5)
+        return cls(motors=motors,
+                   environment=bool(P[P_WIND] + P[P_AERO] + P[P_DIST] > 0.5),
+                   sensors=sensors,
+                   noise=dryden or sensors or (motors and bool(P[P_MOT + 2] > 0.0)))
+
+    @classmethod
+    def union(cls, rows) -> Flown:
+        """The switches of several runs' P rows flown by one compiled loop."""
+        fl = [cls.of(r) for r in rows]
+        return cls(*(any(getattr(f, s) for f in fl) for s in SWITCHES))
+
+    @property
+    def key(self) -> str:
+        on = [s for s in SWITCHES if getattr(self, s)]
+        return "+".join(on) if on else "ideal"
+
+
+class FlownType(types.Type):
+    """numba type of a :class:`Flown` argument: the switches only (no run-time data)."""
+
+    def __init__(self, flown: Flown) -> None:
+        self.flown = flown
+        super().__init__(name=f"Flown({flown.key})")
+
+    @property
+    def key(self):
+        return self.flown.key
+
+
+@typeof_impl.register(Flown)
+def _typeof_flown(val: Flown, c) -> FlownType:
+    return FlownType(val)
+
+
+register_model(FlownType)(models.OpaqueModel)
+
+
+@unbox(FlownType)
+def _unbox_flown(typ, obj, c):
+    return NativeValue(c.context.get_dummy_value())
