@@ -152,6 +152,10 @@ def test_batch_cli_writes_outputs(tmp_path):
     summ = json.loads((out / "summary.json").read_text())
     assert summ["runs"] == 8 and sum(summ["status_counts"].values()) == 8
     assert sum(summ["outcome_counts"].values()) == 8 and summ["complete"] is True
+    # the rate is the runs' own: the kernel's compile (or cache load) time is reported apart
+    assert 0.0 <= summ["compile_time_s"] < summ["wall_time_s"]
+    assert summ["runs_per_second"] == pytest.approx(
+        8 / (summ["wall_time_s"] - summ["compile_time_s"]))
     assert {r["outcome"] for r in rows} <= {"settled", "unsettled", "diverged", "tilt_limit",
                                             "non_finite"}
     assert (out / "series" / "run_00000.csv").exists()

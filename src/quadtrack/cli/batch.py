@@ -332,8 +332,9 @@ def cmd_batch(args: argparse.Namespace) -> int:
         partial.unlink(missing_ok=True)
         print(f"quadtrack: interrupted after {done} of {len(res)} runs; runs.csv has every "
               f"run, the unfinished ones with status 'interrupted'", file=sys.stderr)
-    summary = {**definition, "wall_time_s": wall,
-               "runs_per_second": spec["samples"] / wall if wall > 0 else None,
+    run_wall = wall - res.compile_time_s  # the runs alone: compiling is said apart
+    summary = {**definition, "wall_time_s": wall, "compile_time_s": res.compile_time_s,
+               "runs_per_second": spec["samples"] / run_wall if run_wall > 0 else None,
                **res.summary()}
     write_json(out.file("summary.json"), summary)
     for i, r in res.series.items():
@@ -341,7 +342,10 @@ def cmd_batch(args: argparse.Namespace) -> int:
     out.finish()
     counts = ", ".join(f"{v} {k}" for k, v in summary["outcome_counts"].items() if v)
     rate = summary["runs_per_second"]
-    print(f"{spec['samples']} runs in {wall:.2f} s ({rate or 0:.1f} runs/s): {counts}")
+    compiling = (f"; compiling took {res.compile_time_s:.1f} s first"
+                 if res.compile_time_s > 0.5 else "")
+    print(f"{spec['samples']} runs in {run_wall:.2f} s ({rate or 0:.1f} runs/s{compiling}): "
+          f"{counts}")
     print(f"wrote {runs_csv}, {out.path / 'summary.json'}"
           + (f" and {len(res.series)} series in {out.path / 'series'}" if res.series else ""))
     return 0 if res.complete else 130

@@ -31,6 +31,7 @@ the compiled RK4 engine.
 from __future__ import annotations
 
 import csv
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -228,6 +229,8 @@ class BatchResult:
     params: dict[str, np.ndarray] = field(default_factory=dict)
     series: dict[int, SimulationResult] = field(default_factory=dict)
     complete: bool = True
+    #: seconds spent compiling (or loading from the cache) the kernels before the runs
+    compile_time_s: float = 0.0
 
     def __len__(self) -> int:
         return int(self.status.shape[0])
@@ -421,7 +424,9 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
                     if key not in ready:  # compile first, then restart the bar's clock
                         if bar is not None:
                             bar.set_description(f"batch (loading the {key[0]} kernel)")
+                        t_c = time.perf_counter()
                         _compile_law(arrs, laws[key])
+                        res.compile_time_s += time.perf_counter() - t_c
                         ready.add(key)
                         if bar is not None:
                             bar.set_description("batch")
