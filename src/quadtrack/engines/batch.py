@@ -101,10 +101,13 @@ def batch_kernel(X0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
         x0 = X0[r].copy()
         Wk, K, Rb = new_workspace(x0, P[r], C[r], RP[r])
         lim = (limits[r, 0], limits[r, 1], limits[r, 2], limits[r, 3], limits[r, 4])
-        _, rs, te, _ = rk4_loop(x0, 0, nsteps[r], dt[r], nsteps[r], hold_steps[r], log_every[r],
-                                plant_model[r], P[r], C[r], O[r], ref_kind[r], RP[r], lim, no_t,
-                                no_x, no_x, no_x, no_x, 0, t_final[r], acc_r, S_r, Wk, K, Rb,
-                                progress, law, flown)
+        # a run-time 0 for the first step and log row: a literal 0 would be typed
+        # Literal[int](0) and compile a second time loop next to the single run's (9 s)
+        zero = nsteps[r] - nsteps[r]
+        _, rs, te, _ = rk4_loop(x0, zero, nsteps[r], dt[r], nsteps[r], hold_steps[r],
+                                log_every[r], plant_model[r], P[r], C[r], O[r], ref_kind[r],
+                                RP[r], lim, no_t, no_x, no_x, no_x, no_x, zero, t_final[r], acc_r,
+                                S_r, Wk, K, Rb, progress, law, flown)
         acc[r] = acc_r
         stats[r] = S_r
         reason[r] = rs
