@@ -124,8 +124,7 @@ def reference_eval(kind: int, rp, t: float, out) -> None:
 @kernel
 def reference_eval_call(kind: int, rp, t: float, out) -> None:
     """:func:`reference_eval` as a real call: for the engines' cold paths (the initial
-    state, a logged sample, a zero-order-hold domain check), where inlining it would only
-    cost compile time."""
+    state, a logged sample), where inlining it would only cost compile time."""
     reference_eval(kind, rp, t, out)
 
 

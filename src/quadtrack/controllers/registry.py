@@ -73,7 +73,14 @@ class LawType(types.Type):
 
 @typeof_impl.register(Law)
 def _typeof_law(val: Law, c) -> LawType:
-    return LawType(val.key)
+    # called at every call from Python (the adaptive engine: thousands a run): made once
+    t = _TYPES.get(val.key)
+    if t is None:
+        t = _TYPES[val.key] = LawType(val.key)
+    return t
+
+
+_TYPES: dict[str, LawType] = {}
 
 
 register_model(LawType)(models.OpaqueModel)

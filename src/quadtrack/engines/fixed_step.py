@@ -351,7 +351,8 @@ def rk4_loop(x0, i0, i_end, dt, nsteps, hold_steps, log_every, plant_model, P, C
             st = cmd
             if st == STOP_NONE:
                 if hold and check_position:
-                    reference_eval_call(ref_kind, RPw, t_next, s_ref)
+                    # every step under zero-order hold: inlined (a call cost 5 % of the run)
+                    reference_eval(ref_kind, RPw, t_next, s_ref)
                     st = domain_check(xn, s_ref, limits)
                 else:  # continuous: the last stage evaluated ref(t + h)
                     st = domain_check(xn, ref_next, limits)

@@ -78,9 +78,17 @@ class FlownType(types.Type):
         return self.flown.key
 
 
+_TYPES: dict[Flown, FlownType] = {}
+
+
 @typeof_impl.register(Flown)
 def _typeof_flown(val: Flown, c) -> FlownType:
-    return FlownType(val)
+    # called at every call from Python (the adaptive engine calls the loop thousands of
+    # times a run): one type per set of switches, made once
+    t = _TYPES.get(val)
+    if t is None:
+        t = _TYPES[val] = FlownType(val)
+    return t
 
 
 register_model(FlownType)(models.OpaqueModel)
