@@ -75,7 +75,7 @@ from .layout import (
 from .model.actuator import actuate, allocate_speeds_signed
 from .model.aerodynamics import NAERO, aero_wrench
 from .model.disturbances import NDIST, disturbance_at
-from .model.flown import Flown, FlownType
+from .model.flown import Flown, FlownType, has_environment, has_motors
 from .model.motors import motor_command, motor_derivative
 from .model.rotations import attitude_trig, body_to_earth, earth_to_body, rotation_rows_t
 from .model.rotors import wrench_from_squared_speeds_scalar
@@ -178,7 +178,7 @@ def _actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx):
         return None
     if flown.flown.motors:  # compiled with motors; P says whether this run has them
         def impl(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx):
-            if P[P_MOT] > 0.5:
+            if has_motors(P):
                 motor_side(x, P, C, nz, u_cmd, omega, u_act, dx)
             elif fresh:
                 actuate(u_cmd, C, P, omega, u_act)
@@ -201,7 +201,7 @@ def _environment_forces(flown, t, x, tr, omega, P, nz, dx):
         return None
     if flown.flown.environment:
         def impl(flown, t, x, tr, omega, P, nz, dx):
-            if P[P_WIND] + P[P_AERO] + P[P_DIST] > 0.5:
+            if has_environment(P):
                 return environment(t, x, tr, omega, P, nz, dx)
             return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     else:

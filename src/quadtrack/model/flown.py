@@ -22,11 +22,41 @@ import numpy as np
 from numba import types
 from numba.extending import NativeValue, models, register_model, typeof_impl, unbox
 
+from ..jit import kernel
 from ..layout import P_AERO, P_DIST, P_MOT, P_SENS, P_STEPS, P_WIND
 from .wind import D_ON
 
 #: The switches, in the order of the type's key.
 SWITCHES = ("motors", "environment", "sensors", "noise")
+
+
+# --- the switches of a true-plant array P: one definition each, used by Flown.of (what is
+# compiled) and by the compiled code (whether this run uses it) ------------------------
+@kernel
+def has_motors(P) -> bool:
+    """The run's motors are lagged (speeds as states)."""
+    return P[P_MOT] > 0.5
+
+
+@kernel
+def has_environment(P) -> bool:
+    """The run has wind, aerodynamics or time-varying disturbances."""
+    return P[P_WIND] + P[P_AERO] + P[P_DIST] > 0.5
+
+
+@kernel
+def has_sensors(P) -> bool:
+    """The controller measures with sensor errors (bias, noise, delay)."""
+    return P[P_SENS] > 0.5
+
+
+@kernel
+def noise_sources(P) -> bool:
+    """True if the run has any random input (turbulence, sensor errors, motor noise)."""
+    if P.shape[0] <= P_STEPS:
+        return False
+    dryden = P[P_WIND] > 0.5 and P[P_WIND + 1 + D_ON] > 0.5
+    return dryden or P[P_SENS] > 0.5 or (P[P_MOT] > 0.5 and P[P_MOT + 2] > 0.0)
 
 
 @dataclass(frozen=True)
@@ -43,16 +73,11 @@ class Flown:
     @classmethod
     def of(cls, P) -> Flown:
         """The switches of the true-plant array P (the flags its model blocks carry)."""
-        P = np.asarray(P, dtype=float)
+        P = np.ascontiguousarray(P, dtype=float)
         if P.shape[0] <= P_STEPS:
             return cls()
-        motors = bool(P[P_MOT] > 0.5)
-        dryden = bool(P[P_WIND] > 0.5 and P[P_WIND + 1 + D_ON] > 0.5)
-        sensors = bool(P[P_SENS] > 0.5)
-        return cls(motors=motors,
-                   environment=bool(P[P_WIND] + P[P_AERO] + P[P_DIST] > 0.5),
-                   sensors=sensors,
-                   noise=dryden or sensors or (motors and bool(P[P_MOT + 2] > 0.0)))
+        return cls(motors=bool(has_motors(P)), environment=bool(has_environment(P)),
+                   sensors=bool(has_sensors(P)), noise=bool(noise_sources(P)))
 
     @classmethod
     def union(cls, rows) -> Flown:

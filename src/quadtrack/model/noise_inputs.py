@@ -15,22 +15,13 @@ from numba.extending import overload
 
 from ..jit import kernel
 from ..layout import NNZ, NZ_DRY, NZ_MOT, NZ_SENS, P_MOT, P_SENS, P_STEPS, P_WIND
-from .flown import FlownType
+from .flown import FlownType, noise_sources  # noqa: F401  (noise_sources: re-exported)
 from .noise import normal
 from .sensors import NSENSOR, measurement_error
 from .wind import D_ON, D_SEED, NWIND, dryden_noise_at_index
 
 #: Noise channels of the motor-command noise (one per rotor).
 CHANNEL_MOTORS = 32
-
-
-@kernel
-def noise_sources(P) -> bool:
-    """True if the run has any random input (turbulence, sensor errors, motor noise)."""
-    if P.shape[0] <= P_STEPS:
-        return False
-    dryden = P[P_WIND] > 0.5 and P[P_WIND + 1 + D_ON] > 0.5
-    return dryden or P[P_SENS] > 0.5 or (P[P_MOT] > 0.5 and P[P_MOT + 2] > 0.0)
 
 
 @kernel
