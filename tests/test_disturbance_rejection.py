@@ -32,6 +32,7 @@ from quadtrack.controllers.paper import (
 from quadtrack.controllers.rejection import altitude_integral_matrix, planar_matrix
 from quadtrack.controllers.saturation import gamma_plus_inverse
 from quadtrack.layout import IVZ, IXC, NXC
+from quadtrack.model.disturbances import Disturbance, DisturbanceProfile
 from quadtrack.model.rotations import attitude_trig
 from quadtrack.validation import ConfigError
 
@@ -106,17 +107,18 @@ def test_closed_form_loops_place_the_requested_poles(alt, planar, obs):
     _same_characteristic_polynomial(A, [*planar[:4], obs])  # the observer moves no pole
 
 
-def test_linearised_law_has_exactly_the_requested_poles():
+@pytest.mark.parametrize("observer", [(-4.1,), (-4.1, -4.4), (-4.1, -4.4 + 0.5j, -4.4 - 0.5j)])
+def test_linearised_law_has_exactly_the_requested_poles(observer):
     """The compiled law with every option on, linearised at hover with an independent rigid-
-    body plant (eqs 6-7, 2, 4): its 20 eigenvalues are the union of the requested poles
-    (altitude cubic, estimator, planar quintic and observer per axis, yaw). σ = g/δ puts the
-    hover at s = σδ, where γ+' = 1 and w = 1."""
+    body plant (eqs 6-7, 2, 4): its 20 (observer of order 1), 22 or 24 eigenvalues are the
+    union of the requested poles (altitude cubic, estimator, planar quintic and observer per
+    axis, yaw). σ = g/δ puts the hover at s = σδ, where γ+' = 1 and w = 1."""
     poles = dict(altitude_integral=(-1.1, -1.6, -2.1), estimator=(-2.6, -3.1, -3.6),
-                 planar_integral=(-0.9, -1.3, -1.7, -2.3, -2.7), planar_observer=-4.1,
+                 planar_integral=(-0.9, -1.3, -1.7, -2.3, -2.7), planar_observer=observer,
                  yaw=(-1.2, -1.9))
     ctrl = qt.PaperController(gains=qt.PaperGains.from_poles(sigma=VEH.gravity / 1.02,
                                                              delta=1.02, **poles),
-                              options=qt.PaperOptions.robust())
+                              options=qt.PaperOptions.robust(observer_order=len(observer)))
     m, J = VEH.mass, np.array([VEH.Jxx, VEH.Jyy, VEH.Jzz])
     ref = qt.Hover(position=(0.3, -0.2, -2.0)).at(0.0)
 
@@ -131,17 +133,19 @@ def test_linearised_law_has_exactly_the_requested_poles():
         om_dot = (u[1:] - np.cross(x[9:12], J * x[9:12])) / J
         return np.concatenate([x[3:6], acc, eps_dot, om_dot, dxc])
 
-    x0 = np.zeros(IXC + NXC)
+    assert ctrl.n_states == 6 + 2 * len(observer) <= NXC
+    x0 = np.zeros(IXC + ctrl.n_states)
     x0[:3] = ref[:3, 0]
-    x0[IXC:] = ctrl.initial_state(x0[:12], ref, VEH)
+    x0[IXC:] = ctrl.initial_state(x0[:12], ref, VEH)[:ctrl.n_states]
     assert np.abs(f(x0)).max() < 1e-12  # an equilibrium
     h = 1e-6
     A = np.column_stack([(f(x0 + h * e) - f(x0 - h * e)) / (2 * h) for e in np.eye(len(x0))])
     want = [*poles["altitude_integral"], *poles["estimator"], *poles["planar_integral"],
-            *poles["planar_integral"], -4.1, -4.1, *poles["yaw"]]
+            *poles["planar_integral"], *observer, *observer, *poles["yaw"]]
     eig = np.linalg.eigvals(A)
-    assert np.abs(eig.imag).max() < 1e-6
-    np.testing.assert_allclose(np.sort(eig.real), np.sort(want), atol=1e-4)
+    key = lambda z: (round(z.real, 3), round(z.imag, 3))  # noqa: E731
+    np.testing.assert_allclose(sorted(eig, key=key), sorted(np.array(want, complex), key=key),
+                               atol=1e-4)
 
 
 def test_estimated_zddot_removes_the_gamma_ddot_bias():
@@ -230,10 +234,15 @@ def test_every_option_is_fragile_and_the_estimated_zddot_is_not():
 
 
 # --- the law still never reads ż, and the options off change nothing ----------------------------
-def test_law_with_every_option_never_reads_vz():
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_law_with_every_option_never_reads_vz(order):
     """Changing only ż = x[5] changes neither the command nor any controller-state
-    derivative, for continuous control and for the zero-order-hold path."""
-    ctrl = qt.PaperController.robust()
+    derivative, for continuous control and for the zero-order-hold path, with the
+    horizontal observer of each order."""
+    ctrl = qt.PaperController(
+        gains=qt.PaperGains.from_poles(**{**ROBUST_POLES,
+                                          "planar_observer": (-5.0, -6.0, -7.0)[:order]}),
+        options=qt.PaperOptions.robust(observer_order=order))
     C, O = ctrl.param_array(VEH), ctrl.option_array()
     rng = np.random.default_rng(1)
     for _ in range(20):
@@ -255,7 +264,8 @@ def test_law_with_every_option_never_reads_vz():
             outs.append((u, dx[IXC:], dx_held[IXC:]))
         for a, b in zip(outs[0], outs[1], strict=True):
             np.testing.assert_array_equal(a, b)
-        assert np.all(outs[0][1] != 0.0)  # every state is in use
+        assert np.all(outs[0][1][:ctrl.n_states] != 0.0)  # every state is in use
+        assert np.all(outs[0][1][ctrl.n_states:] == 0.0)  # and no other
 
 
 def test_options_off_leave_the_law_as_it_was():
@@ -333,3 +343,64 @@ def test_packaged_rejection_scenarios_rerun_the_readme_cells():
     gusty = qt.load_scenario("robust_dryden")
     assert gusty.wind.dryden is not None and gusty.aero.c_Dx > 0.0
     assert qt.simulate(gusty.with_(duration=5.0)).status_name == "completed"
+
+
+# --- the observer of order 2 and 3 (R8)-(R9) ---------------------------------------------------
+def _push_to_error(g: qt.PaperGains, order: int, w: float) -> float:
+    """|X1/d|(jω) of one planar axis from the closed form (rejection.planar_matrix): the
+    law's X3, X4, v are off by e_1, e_2, e_3 (R9), with e_k = −d⁽ᵏ⁻¹⁾ for the k > n the
+    observer does not estimate, and the chain of (R8) is driven by e_(n+1) = −d⁽ⁿ⁾."""
+    A = planar_matrix(g.Kp, g.Kd, g.Ka, g.Kj, g.Ki, g.Gamma21, integral=True, observer=True,
+                      g22=g.Gamma22, g23=g.Gamma23, order=order)
+    s = 1j * w
+    b = np.zeros(len(A), complex)
+    b[-1] = -(s ** order)  # into ė_n
+    b[4] = sum(c * s ** (k - 1) for k, c in zip((1, 2, 3), (g.Ka, g.Kj, 1.0), strict=True)
+               if k > order)  # into Ẋ4 = … − K_a e_1 − K_j e_2 − e_3
+    x = np.linalg.solve(s * np.eye(len(A)) - A, b)
+    return abs(x[1])  # X1 (after the integral state)
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_varying_push_error_matches_the_observer_closed_form(order):
+    """A sinusoidal push (0.2 N at 0.5 rad/s along x, the circle's frequency) at hover: the
+    steady x error of the compiled closed loop is the closed form's |X1/d(jω)| · F/m within
+    3 %, and each order of (R8) divides it (order 1 leaves (K_j s + s²)d in the error)."""
+    poles = {**ROBUST_POLES, "planar_observer": (-5.0, -5.0, -5.0)[:order]}
+    g = qt.PaperGains.from_poles(**poles)
+    ctrl = qt.PaperController(gains=g, options=qt.PaperOptions.robust(observer_order=order))
+    F0, w = 0.2, 0.5
+    sc = HOVER.with_(controller=ctrl, duration=60.0, disturbance=Disturbance(
+        force=DisturbanceProfile(amplitude=(F0, 0.0, 0.0), frequency=w)))
+    res = qt.simulate(sc)
+    assert res.status_name == "completed"
+    late = res.t >= 60.0 - 2 * (2 * np.pi / w)  # the last two periods
+    ex = res.x[late, 0]
+    got = 0.5 * (ex.max() - ex.min())
+    want = _push_to_error(g, order, w) * F0 / VEH.mass
+    assert got == pytest.approx(want, rel=0.03)
+    if order > 1:
+        lower = qt.PaperGains.from_poles(**{**poles, "planar_observer": (-5.0,) * (order - 1)})
+        assert want < 0.35 * _push_to_error(lower, order - 1, w)
+
+
+def test_observer_of_order_n_has_its_poles_and_needs_a_hurwitz_polynomial():
+    """from_poles with 2 or 3 observer poles gives Γ21…Γ2n whose polynomial
+    λⁿ − Γ21λⁿ⁻¹ − … − Γ2n has them as roots; the closed loop is block triangular (the
+    observer moves no planar pole); a non-Hurwitz set is refused naming the gains."""
+    for obs in ((-3.0, -4.0), (-3.0, -4.0 + 1.0j, -4.0 - 1.0j)):
+        g = qt.PaperGains.from_poles(planar_integral=(-1.5, -1.75, -2.0, -2.25, -1.0),
+                                     planar_observer=obs)
+        n = len(obs)
+        _same_polynomial([1.0, *(-np.array([g.Gamma21, g.Gamma22, g.Gamma23][:n]))], obs)
+        A = planar_matrix(g.Kp, g.Kd, g.Ka, g.Kj, g.Ki, g.Gamma21, integral=True,
+                          observer=True, g22=g.Gamma22, g23=g.Gamma23, order=n)
+        _same_characteristic_polynomial(A, [-1.5, -1.75, -2.0, -2.25, -1.0, *obs])
+        qt.PaperController(gains=g, options=qt.PaperOptions.robust(observer_order=n))
+    with pytest.raises(ConfigError, match="Gamma21, Gamma22, Gamma23"):
+        qt.PaperController(gains=qt.PaperGains(Gamma21=-3.0, Gamma22=-1.0, Gamma23=-50.0),
+                           options=qt.PaperOptions.robust(observer_order=3))
+    with pytest.raises(ConfigError, match="controller.observer_order"):
+        qt.PaperOptions(observer_order=4)
+    with pytest.raises(ConfigError, match="planar_observer"):
+        qt.PaperGains.from_poles(planar_observer=(-1.0, -2.0, -3.0, -4.0))

@@ -9,11 +9,11 @@ State vector ``x`` (length :data:`NX`), SI units, NED earth frame::
     3-5   vx, vy, vz       velocity, earth frame [m/s]   (vz = ż, never read by the paper's law)
     6-8   phi, theta, psi  ZYX Euler angles (roll, pitch, yaw) [rad]
     9-11  p, q, r          body angular rates Ω [rad/s]
-    12-19 controller states (the paper's law uses 12-14: ẑ2, σ11, σ12 of eq 12)
-    20-23 rotor speeds ω1..ω4 [rad/s]   (present with a motor model: motors lag)
-    24-28 Dryden filter states [m/s]    (present with Dryden turbulence)
+    12-23 controller states (the paper's law uses 12-14: ẑ2, σ11, σ12 of eq 12)
+    24-27 rotor speeds ω1..ω4 [rad/s]   (present with a motor model: motors lag)
+    28-32 Dryden filter states [m/s]    (present with Dryden turbulence)
 
-A run's state has 20 entries, 24 with motors, 29 with turbulence (:func:`state_size`):
+A run's state has 24 entries, 28 with motors, 33 with turbulence (:func:`state_size`):
 the model states are only carried when their model is on, so the ideal vehicle
 integrates exactly what it did before they existed.
 
@@ -60,7 +60,7 @@ IPHI, ITHETA, IPSI = 6, 7, 8
 IP, IQ, IR = 9, 10, 11
 NPLANT = 12
 IXC = 12  # first controller state
-NXC = 8  # controller state slots
+NXC = 12  # controller state slots
 NX = NPLANT + NXC  # the state of the ideal vehicle (no model states)
 IMOT = NX  # rotor speeds (motor model)
 NMOTS = 4

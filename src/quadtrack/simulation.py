@@ -280,7 +280,7 @@ class Scenario:
 
     @property
     def state_size(self) -> int:
-        """Entries of the state vector: 20, 24 with motor lags, 29 with turbulence."""
+        """Entries of the state vector: 24, 28 with motor lags, 33 with turbulence."""
         return state_size(self.motors is not None, self.turbulence)
 
     @property

@@ -44,7 +44,8 @@ G_KP, G_KD, G_G11, G_G12, G_G13 = _G, _G + 1, _G + 2, _G + 3, _G + 4
 G_KPX, G_KDX, G_KAX, G_KJX = _G + 5, _G + 6, _G + 7, _G + 8
 G_KPPSI, G_KDPSI, G_SIGMA, G_DELTA = _G + 9, _G + 10, _G + 11, _G + 12
 G_KI, G_KIX, G_G21 = _G + 13, _G + 14, _G + 15  # disturbance rejection (.rejection)
-NPARAM = _G + 16
+G_G22, G_G23 = _G + 16, _G + 17  # observer of order 2 and 3 (R8)
+NPARAM = _G + 18
 
 # --- option slots in the controller option (int) array --------------------
 O_KIND, O_GAMMA, O_DESIGN, O_YAW, O_CANCEL, O_FF, O_GDOT = 0, 1, 2, 3, 4, 5, 6
@@ -55,10 +56,12 @@ CANCEL_MODES = {"corrected": 0, "printed": 1}
 ESTIMATOR_INITS = ("zero", "at_rest")
 ZDDOT_SOURCES = {"model": 0, "estimated": 1}
 NSTATE = 3  # ẑ2, σ11, σ12: the paper's states
-#: every controller-state slot of the law, x[12:20]; the last five are the
+#: every controller-state slot of the law, x[12:24]; the last nine are the
 #: disturbance-rejection states of :mod:`.rejection` (zero unless their option is on)
-STATE_NAMES = ("zhat2", "sigma11", "sigma12", "eta_z", "eta_x", "eta_y", "zeta_x", "zeta_y")
+STATE_NAMES = ("zhat2", "sigma11", "sigma12", "eta_z", "eta_x", "eta_y", "zeta_x", "zeta_y",
+               "zeta2_x", "zeta2_y", "zeta3_x", "zeta3_y")
 XC_ETA_Z, XC_ETA_X, XC_ETA_Y, XC_ZETA_X, XC_ZETA_Y = 3, 4, 5, 6, 7
+XC_ZETA2_X, XC_ZETA3_X = 8, 10  # ζ2 (x, y) and ζ3 (x, y) of the observer of order 2, 3 (R8)
 
 
 @dataclass(frozen=True)
@@ -110,8 +113,13 @@ class PaperGains:
     #: planar integral gain K_i of (R3), used with planar_integral:
     #: λ⁵ + K_jλ⁴ + K_aλ³ + K_dλ² + K_pλ + K_i (0.0125 with Table 2: slowest pole −0.127) [1/s⁵]
     Ki: float = 0.0125
-    #: pole Γ21 < 0 of the horizontal disturbance observer (R4), used with planar_observer [1/s]
+    #: pole Γ21 < 0 of the horizontal disturbance observer (R4), used with planar_observer;
+    #: with observer_order n > 1 the first coefficient of λⁿ − Γ21λⁿ⁻¹ − … − Γ2n (R8) [1/s]
     Gamma21: float = -2.5
+    #: observer gain Γ22 of (R8), used with observer_order ≥ 2 [1/s²]
+    Gamma22: float = 0.0
+    #: observer gain Γ23 of (R8), used with observer_order = 3 [1/s³]
+    Gamma23: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -142,8 +150,9 @@ class PaperGains:
         ``altitude_integral``: 3 poles of λ³ + k_d λ² + k_p λ + k_i (sets k_p, k_d and k_i;
         then ``altitude`` must not be given); ``planar_integral``: 5 poles of
         λ⁵ + K_j λ⁴ + K_a λ³ + K_d λ² + K_p λ + K_i (sets K_p … K_j and K_i; then ``planar``
-        must not be given); ``planar_observer``: 1 pole, Γ21 of (R4). Gains not placed keep
-        their defaults (k_i = 0.625, K_i = 0.0125, Γ21 = −2.5).
+        must not be given); ``planar_observer``: 1 pole, Γ21 of (R4), or n = 2 or 3 poles of
+        λⁿ − Γ21λⁿ⁻¹ − … − Γ2n (R8), for ``PaperOptions(observer_order=n)``. Gains not placed
+        keep their defaults (k_i = 0.625, K_i = 0.0125, Γ21 = −2.5, Γ22 = Γ23 = 0).
         """
         extra = {}
         a, ki = _loop_coefficients("altitude", altitude, (-1.5, -1.75), altitude_integral)
@@ -155,7 +164,10 @@ class PaperGains:
             extra["Ki"] = Ki
         if planar_observer is not None:
             obs = planar_observer if np.ndim(planar_observer) else (planar_observer,)
-            extra["Gamma21"] = -characteristic_coefficients("planar_observer", obs, 1)[1]
+            n = len(obs) if 1 <= len(obs) <= 3 else 1  # otherwise the check below names it
+            c = characteristic_coefficients("planar_observer", obs, n)
+            for k in range(1, n + 1):
+                extra[f"Gamma2{k}"] = -c[k]
         e = characteristic_coefficients("estimator", estimator, 3)
         # yaw not given: Table 2's gains themselves (their roots −1.75 ± √0.4375 would come
         # back as k_pψ = 2.6249999999999996)
@@ -246,6 +258,9 @@ class PaperOptions:
     planar_observer: observer of a constant horizontal acceleration d̂ = ζ − Γ21 V,
                    ζ' = Γ21(γ+N + d̂), added to X3 of law (16) (R4-R5): a constant push (wind,
                    tether) costs no steady error
+    observer_order: 1 (R4, a constant d), 2 or 3: the observer also estimates ḋ (and d̈),
+                   which the law adds to X4 (and subtracts from v) (R8-R9): a varying push
+                   (gusts) is rejected too; gains Γ21, Γ22, Γ23
     zddot:         z̈1 in the γ̈+ reconstruction (gamma_dot = 2): 'model' (−γ+ + g − z̈_d, exact
                    only for a correct belief) or 'estimated' (−γ+ − σ11 − Γ12 z1, from the
                    estimator; R6): the model form makes γ̈+ fragile under mass error
@@ -271,6 +286,7 @@ class PaperOptions:
     planar_observer: bool = False
     zddot: str = "model"
     thrust_scale: bool = False
+    observer_order: int = 1
 
     def __post_init__(self) -> None:
         require_choice("controller.gamma", self.gamma, GAMMA_READINGS)
@@ -286,6 +302,8 @@ class PaperOptions:
             object.__setattr__(self, name, require_bool(f"controller.{name}",
                                                         getattr(self, name)))
         require_choice("controller.zddot", self.zddot, ZDDOT_SOURCES)
+        object.__setattr__(self, "observer_order",
+                           require_int("controller.observer_order", self.observer_order, 1, 3))
 
     @classmethod
     def robust(cls, **changes) -> PaperOptions:
@@ -302,7 +320,7 @@ class PaperOptions:
     def n_states(self) -> int:
         """Controller-state slots the law uses: 3 (ẑ2, σ11, σ12), up to the last option's."""
         if self.planar_observer:
-            return XC_ZETA_Y + 1
+            return XC_ZETA_Y + 1 + 2 * (self.observer_order - 1)
         if self.planar_integral:
             return XC_ETA_Y + 1
         return XC_ETA_Z + 1 if self.altitude_integral else NSTATE
@@ -323,7 +341,7 @@ class PaperOptions:
         o[O_GDOT] = self.gamma_dot
         o[O_AINT] = int(self.altitude_integral)
         o[O_PINT] = int(self.planar_integral)
-        o[O_DOB] = int(self.planar_observer)
+        o[O_DOB] = self.observer_order if self.planar_observer else 0
         o[O_ZDD] = ZDDOT_SOURCES[self.zddot]
         o[O_KAPPA] = int(self.thrust_scale)
         return o
@@ -335,7 +353,7 @@ class PaperOptions:
 def check_integral_loops(gains: PaperGains, options: PaperOptions) -> None:
     """With an integral option on, its loop polynomial must be Hurwitz (ConfigError naming
     the gain otherwise): λ³ + k_dλ² + k_pλ + k_i (R2), λ⁵ + K_jλ⁴ + K_aλ³ + K_dλ² + K_pλ + K_i
-    (R3). The observer pole Γ21 must be negative (R4)."""
+    (R3). The observer pole Γ21 must be negative (R4), its polynomial Hurwitz (R8)."""
     g = gains
     checks = []
     if options.altitude_integral:
@@ -351,9 +369,20 @@ def check_integral_loops(gains: PaperGains, options: PaperOptions) -> None:
                 f"controller.gains.{gain}: with {option} = true the loop {poly} must be Hurwitz; "
                 f"its roots are {np.round(roots, 4).tolist()} (PaperGains.from_poles("
                 f"{option}=...) places them)")
-    if options.planar_observer and not g.Gamma21 < 0.0:
+    n = options.observer_order
+    if options.planar_observer and n == 1 and not g.Gamma21 < 0.0:
         raise ConfigError(f"controller.gains.Gamma21: with planar_observer = true the observer "
                           f"pole Γ21 must be negative, got {g.Gamma21}")
+    if options.planar_observer and n > 1:
+        coeffs = [1.0, -g.Gamma21, -g.Gamma22, -g.Gamma23][:n + 1]
+        roots = np.roots(coeffs)
+        if coeffs[-1] <= 0.0 or np.any(roots.real >= 0.0):
+            names = ", ".join(f"Gamma2{k}" for k in range(1, n + 1))
+            raise ConfigError(
+                f"controller.gains.{names}: with observer_order = {n} the observer polynomial "
+                f"λⁿ − Γ21λⁿ⁻¹ − … − Γ2n (n = {n}, R8) must be Hurwitz; its roots are "
+                f"{np.round(roots, 4).tolist()} "
+                f"(PaperGains.from_poles(planar_observer=<{n} poles>) places them)")
 
 
 @kernel(inline=True)
@@ -404,8 +433,9 @@ def paper_output_t(y, tr, xc, ref, C, O, u):
     gdot, gddot = gamma_rates(z1, xc[0], xc[1], xc[2], gam, dgam, ddgam, C[V_G], ref[2, 2],
                               ff4 * ref[2, 4], C[G_KP], C[G_KD], g11, g12, g13, O[O_GDOT],
                               C[G_KI] * w, C[G_KI] * dw, O[O_ZDD] != 0)
-    dh1, dh2 = (horizontal_disturbance(xc[XC_ZETA_X], xc[XC_ZETA_Y], y[3], y[4], C[G_G21])
-                if dob else (0.0, 0.0))
+    order = O[O_DOB]
+    dist = (horizontal_disturbance(xc, y[3], y[4], C[G_G21], C[G_G22], C[G_G23], order)
+            if dob else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     kix = C[G_KIX] if pint else 0.0
     gp, gpd, gpdd = gam, gdot, gddot
     if O[O_KAPPA]:
@@ -413,13 +443,13 @@ def paper_output_t(y, tr, xc, ref, C, O, u):
         gp, gpd, gpdd = kap * gam, kap * gdot, kap * gddot
     tp, tq, t_r, a1, a2 = planar_law(O[O_DESIGN], O[O_YAW], y, tr, ref, gp, gpd, gpdd, ff4,
                                      C[G_KPX], C[G_KDX], C[G_KAX], C[G_KJX], C[G_KPPSI],
-                                     C[G_KDPSI], dh1, dh2, kix * xc[XC_ETA_X],
+                                     C[G_KDPSI], dist, kix * xc[XC_ETA_X],
                                      kix * xc[XC_ETA_Y])
     u[1], u[2], u[3] = attitude_cancellation(y[8], y[9], y[10], tp, tq, t_r, C,
                                              O[O_CANCEL] == 1)
-    r0, r1, r2, r3, r4 = rejection_derivative(z1, w, y[0] - ref[0, 0], y[1] - ref[1, 0], a1,
-                                              a2, C[G_G21], aint, pint, dob)
-    return dxc[0], dxc[1], dxc[2], r0, r1, r2, r3, r4
+    r = rejection_derivative(z1, w, y[0] - ref[0, 0], y[1] - ref[1, 0], a1, a2, dist,
+                             C[G_G21], C[G_G22], C[G_G23], aint, pint, order)
+    return dxc[0], dxc[1], dxc[2], r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]
 
 
 @kernel(inline=True)
@@ -444,8 +474,10 @@ def paper_state_derivative(y, xc, xt, ref, u, C, O):
     # under eq (11) a = cθcφ T_T/m is γ+(s) of the tick
     w = integral_weight(a, C[G_SIGMA], C[G_DELTA])[0] if aint else 0.0
     ax, ay = 0.0, 0.0
+    order = O[O_DOB]
+    dist = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if dob:
-        dh1, dh2 = horizontal_disturbance(xt[XC_ZETA_X], xt[XC_ZETA_Y], y[3], y[4], C[G_G21])
+        dist = horizontal_disturbance(xt, y[3], y[4], C[G_G21], C[G_G22], C[G_G23], order)
         tm = u[0] / C[V_M]
         if O[O_KAPPA]:
             tm = tm * thrust_scale(a, xt[1], z1, C[G_G12], C[V_G], ref[2, 2])
@@ -453,10 +485,10 @@ def paper_state_derivative(y, xc, xt, ref, u, C, O):
         trig = (np.sin(y[5]), np.cos(y[5]), np.sin(y[6]), np.cos(y[6]), np.sin(y[7]),
                 np.cos(y[7]))
         hx, hy = specific_thrust_xy(O[O_DESIGN], trig, tm)
-        ax, ay = hx + dh1, hy + dh2  # (κ)γ+N + d̂ of the held command
-    r0, r1, r2, r3, r4 = rejection_derivative(z1, w, y[0] - ref[0, 0], y[1] - ref[1, 0], ax,
-                                              ay, C[G_G21], aint, pint, dob)
-    return d0, d1, d2, r0, r1, r2, r3, r4
+        ax, ay = hx + dist[0], hy + dist[1]  # (κ)γ+N + d̂ of the held command
+    r = rejection_derivative(z1, w, y[0] - ref[0, 0], y[1] - ref[1, 0], ax, ay, dist,
+                             C[G_G21], C[G_G22], C[G_G23], aint, pint, order)
+    return d0, d1, d2, r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]
 
 
 @dataclass(frozen=True)
@@ -524,8 +556,10 @@ class PaperController(Controller):
             xc[1] = ref0[2, 2] - (belief or VehicleParams()).gravity - g.Gamma12 * z1
             xc[2] = ref0[2, 3] - g.Gamma13 * z1
         if self.options.planar_observer:
-            xc[XC_ZETA_X] = g.Gamma21 * x0[3]
-            xc[XC_ZETA_Y] = g.Gamma21 * x0[4]
+            gk = (g.Gamma21, g.Gamma22, g.Gamma23)
+            for k in range(self.options.observer_order):  # d̂_k(0) = 0 (R8)
+                xc[XC_ZETA_X + 2 * k] = gk[k] * x0[3]
+                xc[XC_ZETA_Y + 2 * k] = gk[k] * x0[4]
         return xc
 
     @classmethod

@@ -137,21 +137,23 @@ def planar_torques(design: int, yaw_mode: int, y, tr, ref, gam: float, gdot: flo
     (:func:`planar_law` without the disturbance-rejection terms.)
     """
     tp, tq, t_r, _, _ = planar_law(design, yaw_mode, y, tr, ref, gam, gdot, gddot, ff4, Kp,
-                                   Kd, Ka, Kj, kpp, kdp, 0.0, 0.0, 0.0, 0.0)
+                                   Kd, Ka, Kj, kpp, kdp, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                                   0.0, 0.0)
     return tp, tq, t_r
 
 
 @kernel(inline=True)
 def planar_law(design: int, yaw_mode: int, y, tr, ref, gam: float, gdot: float,
                gddot: float, ff4: float, Kp: float, Kd: float, Ka: float, Kj: float,
-               kpp: float, kdp: float, dh1: float, dh2: float, ei1: float, ei2: float):
+               kpp: float, kdp: float, dist, ei1: float, ei2: float):
     """:func:`planar_torques` with the disturbance-rejection terms of
     :mod:`quadtrack.controllers.rejection`; returns (τp, τq, τr, a1, a2) with
     (a1, a2) = X3 + Ẍ_d = γ+N + d̂, the law's estimate of the horizontal acceleration.
 
-    ``(dh1, dh2)`` = d̂, the estimated horizontal acceleration the design model (15) does
-    not know, added to X3 = γ+N + d̂ − Ẍ_d (R5); ``(ei1, ei2)`` = K_i η, the integral term
-    subtracted from v (R3). Both zero give exactly the paper's law.
+    ``dist`` = (d̂_x, d̂_y, ḋ̂_x, ḋ̂_y, d̈̂_x, d̈̂_y), the estimated horizontal acceleration the
+    design model (15) does not know and its derivatives: d̂ is added to X3 = γ+N + d̂ − Ẍ_d
+    (R5), ḋ̂ to X4 and d̈̂ subtracted from v (R9); ``(ei1, ei2)`` = K_i η, the integral term
+    subtracted from v (R3). All zero give exactly the paper's law.
     """
     psi = y[7]
     p, q, r = y[8], y[9], y[10]
@@ -162,13 +164,14 @@ def planar_law(design: int, yaw_mode: int, y, tr, ref, gam: float, gdot: float,
     x2 = (y[3] - ref[0, 1], y[4] - ref[1, 1])
     # d̂ is added last and γ+N is not reused: with d̂ = 0 the paper's X3 to the last bit
     # (a second use of the product γ+N would stop the compiler fusing it into X3's FMA)
-    x3 = (gam * n1 - ref[0, 2] + dh1, gam * n2 - ref[1, 2] + dh2)
+    x3 = (gam * n1 - ref[0, 2] + dist[0], gam * n2 - ref[1, 2] + dist[1])
     a1, a2 = x3[0] + ref[0, 2], x3[1] + ref[1, 2]
-    x4 = (gdot * n1 + gam * mo1 - ref[0, 3], gdot * n2 + gam * mo2 - ref[1, 3])
+    x4 = (gdot * n1 + gam * mo1 - ref[0, 3] + dist[2],
+          gdot * n2 + gam * mo2 - ref[1, 3] + dist[3])
     v1 = (-Kp * x1[0] - Kd * x2[0] - Ka * x3[0] - Kj * x4[0] + ff4 * ref[0, 4]
-          - gddot * n1 - 2.0 * gdot * mo1 - ei1)
+          - gddot * n1 - 2.0 * gdot * mo1 - ei1 - dist[4])
     v2 = (-Kp * x1[1] - Kd * x2[1] - Ka * x3[1] - Kj * x4[1] + ff4 * ref[1, 4]
-          - gddot * n2 - 2.0 * gdot * mo2 - ei2)
+          - gddot * n2 - 2.0 * gdot * mo2 - ei2 - dist[5])
     igam = 1.0 / gam  # γ+ is known early (altitude law): off the critical path
     b1 = v1 * igam - md1
     b2 = v2 * igam - md2

@@ -30,7 +30,7 @@ from numba import types
 from numba.extending import NativeValue, models, overload, register_model, typeof_impl, unbox
 
 from ..jit import kernel
-from ..layout import IXC
+from ..layout import IXC, NXC
 
 _LAWS: dict[str, Law] = {}
 
@@ -149,13 +149,15 @@ def paper_measurement(x):
 
 @kernel(inline=True)
 def controller_states(x):
-    """The controller-state slots x[IXC:IXC+8] as a tuple (values, not an array view)."""
+    """The controller-state slots x[IXC:IXC+NXC] as a tuple (values, not an array view)."""
     return (x[IXC], x[IXC + 1], x[IXC + 2], x[IXC + 3], x[IXC + 4], x[IXC + 5], x[IXC + 6],
-            x[IXC + 7])
+            x[IXC + 7], x[IXC + 8], x[IXC + 9], x[IXC + 10], x[IXC + 11])
 
 
 @kernel(inline=True)
 def store_states(dx, d) -> None:
-    """dx[IXC:IXC+8] = the 8-tuple d."""
-    dx[IXC], dx[IXC + 1], dx[IXC + 2], dx[IXC + 3] = d[0], d[1], d[2], d[3]
-    dx[IXC + 4], dx[IXC + 5], dx[IXC + 6], dx[IXC + 7] = d[4], d[5], d[6], d[7]
+    """dx[IXC:IXC+len(d)] = the tuple d, and zero in the law's unused slots up to NXC."""
+    for i in range(len(d)):
+        dx[IXC + i] = d[i]
+    for i in range(len(d), NXC):
+        dx[IXC + i] = 0.0

@@ -3,7 +3,7 @@ observer for the paper's law, still without ż (docs/disturbance-rejection.md).
 
 Equations (R1)-(R6) are numbered here; (10)-(16) are the paper's. Each is a
 :class:`~quadtrack.controllers.paper.PaperOptions` field, off by default (the law is then
-exactly the paper's). The states live in the free controller-state slots x[15:20].
+exactly the paper's). The states live in the free controller-state slots x[15:24].
 
 * ``altitude_integral`` -- integral action in the altitude law (11)::
 
@@ -34,6 +34,19 @@ exactly the paper's). The states live in the free controller-state slots x[15:20
   whatever the planar loop does, and the planar loop sees K_a(d̂ − d) only: the closed loop
   is block triangular, poles of λ⁴ + K_j λ³ + K_a λ² + K_d λ + K_p (or the quintic of R3)
   and λ − Γ21.
+* ``observer_order`` 2 or 3 -- the observer (R4) extended to a slowly varying d (an
+  extended-state observer of d, ḋ and d̈; wind is not constant)::
+
+      d̂_k = ζ_k − Γ2k V,   ζ_k' = d̂_(k+1) + Γ2k (γ+ N(ε) + d̂_1),   d̂_(n+1) = 0   (R8)
+      X3 = γ+N + d̂_1 − Ẍ_d,   X4 = γ̇+N + γ+MΩ + d̂_2 − X_d⁽³⁾,   v − d̂_3       (R9)
+
+  (k = 1 … n, n = ``observer_order``; d̂_1 = d̂, d̂_2 = ḋ̂, d̂_3 = d̈̂). With V̇ = γ+N + d the
+  errors e_k = d̂_k − d^(k−1) obey e_k' = e_(k+1) + Γ2k e_1 with e_(n+1) = −d^(n):
+  characteristic polynomial λⁿ − Γ21λⁿ⁻¹ − … − Γ2n, and a disturbance whose n-th
+  derivative vanishes is estimated exactly. (R9) gives the law the true X3, X4 and Ẋ4 of
+  the disturbed vehicle, so the planar loop sees only the estimation errors
+  (K_a e_1 + K_j e_2 + e_3): with order 1 a varying push leaves (K_j s + s²) d in the
+  error, which is what a gust excites (docs/disturbance-rejection.md §5).
 * ``zddot = "estimated"`` -- the γ̈+ reconstruction (``gamma_dot = 2``) takes z̈1 from the
   estimator instead of from the belief's model::
 
@@ -78,24 +91,43 @@ def integral_weight(gam: float, sigma: float, delta: float):
 
 
 @kernel(inline=True)
-def horizontal_disturbance(zeta_x: float, zeta_y: float, vx: float, vy: float, g21: float):
-    """d̂ = ζ − Γ21 V of (R4), both axes."""
-    return zeta_x - g21 * vx, zeta_y - g21 * vy
+def horizontal_disturbance(xc, vx: float, vy: float, g21: float, g22: float, g23: float,
+                           order: int):
+    """(d̂_x, d̂_y, ḋ̂_x, ḋ̂_y, d̈̂_x, d̈̂_y) of (R4)/(R8): d̂_k = ζ_k − Γ2k V for the k ≤
+    ``order`` estimates of the observer, zero beyond it. ``xc`` holds the controller states
+    (ζ1 = ζ_x, ζ_y at x[18:20], ζ2 at x[20:22], ζ3 at x[22:24])."""
+    d1x, d1y = xc[6] - g21 * vx, xc[7] - g21 * vy
+    d2x, d2y, d3x, d3y = 0.0, 0.0, 0.0, 0.0
+    if order >= 2:
+        d2x, d2y = xc[8] - g22 * vx, xc[9] - g22 * vy
+    if order >= 3:
+        d3x, d3y = xc[10] - g23 * vx, xc[11] - g23 * vy
+    return d1x, d1y, d2x, d2y, d3x, d3y
 
 
 @kernel(inline=True)
 def rejection_derivative(z1: float, w: float, x1x: float, x1y: float, ax: float, ay: float,
-                         g21: float, aint: bool, pint: bool, dob: bool):
-    """(η_z', η_x', η_y', ζ_x', ζ_y') of (R1), (R3), (R4); zero for the options that are off.
+                         dist, g21: float, g22: float, g23: float, aint: bool, pint: bool,
+                         order: int):
+    """(η_z', η_x', η_y', ζ1_x', ζ1_y', ζ2_x', ζ2_y', ζ3_x', ζ3_y') of (R1), (R3), (R4)/(R8);
+    zero for the options that are off (``order`` 0: no observer).
 
     (ax, ay) = γ+ N(ε) + d̂ = X3 + Ẍ_d: the law's estimate of the horizontal acceleration,
-    the design model (15) for the command (under zero-order hold, the held command) plus d̂.
+    the design model (15) for the command (under zero-order hold, the held command) plus d̂;
+    ``dist`` the estimates of :func:`horizontal_disturbance`. ζ_k' = d̂_(k+1) + Γ2k (ax, ay),
+    with d̂_(order+1) = 0 (R8); order 1 is (R4).
     """
+    dob = order >= 1
+    o2, o3 = order >= 2, order >= 3
     return (w * z1 if aint else 0.0,
             x1x if pint else 0.0,
             x1y if pint else 0.0,
-            g21 * ax if dob else 0.0,
-            g21 * ay if dob else 0.0)
+            dist[2] + g21 * ax if dob else 0.0,
+            dist[3] + g21 * ay if dob else 0.0,
+            dist[4] + g22 * ax if o2 else 0.0,
+            dist[5] + g22 * ay if o2 else 0.0,
+            g23 * ax if o3 else 0.0,
+            g23 * ay if o3 else 0.0)
 
 
 @kernel(inline=True)
@@ -127,11 +159,13 @@ def altitude_integral_matrix(kp: float, kd: float, ki: float, g11: float, g12: f
 
 def planar_matrix(Kp: float, Kd: float, Ka: float, Kj: float, Ki: float = 0.0,
                   g21: float = 0.0, integral: bool = False,
-                  observer: bool = False) -> np.ndarray:
+                  observer: bool = False, g22: float = 0.0, g23: float = 0.0,
+                  order: int = 1) -> np.ndarray:
     """Linear closed loop of one planar axis under (16) with γ̇+, γ̈+ and X_d⁽⁴⁾ cancelled:
-    states ([η], X1, X2, X3, X4, [e_d = d̂ − d]); X1⁽⁴⁾ = v of (R3), with the law's X3 off
-    by e_d (R5) and e_d' = Γ21 e_d (R4) for a constant d."""
-    n = 4 + int(integral) + int(observer)
+    states ([η], X1, X2, X3, X4, [e_1 … e_n]); X1⁽⁴⁾ = v of (R3), with the law's X3, X4 and
+    v off by e_1, e_2, e_3 (R9) and e_k' = e_(k+1) + Γ2k e_1 (R8) for a constant d."""
+    no = order if observer else 0
+    n = 4 + int(integral) + no
     A = np.zeros((n, n))
     i0 = int(integral)
     if integral:
@@ -142,9 +176,13 @@ def planar_matrix(Kp: float, Kd: float, Ka: float, Kj: float, Ki: float = 0.0,
     A[row, i0:i0 + 4] = [-Kp, -Kd, -Ka, -Kj]
     if integral:
         A[row, 0] = -Ki
-    if observer:
-        A[row, n - 1] = -Ka
-        A[n - 1, n - 1] = g21
+    e0 = i0 + 4
+    gains = (g21, g22, g23)
+    for k in range(no):
+        A[row, e0 + k] = (-Ka, -Kj, -1.0)[k]
+        A[e0 + k, e0] = gains[k]
+        if k + 1 < no:
+            A[e0 + k, e0 + k + 1] = 1.0
     return A
 
 
