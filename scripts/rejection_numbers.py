@@ -12,12 +12,14 @@ conditions (Dryden) are run over ``--seeds`` seeds and show the worst.
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
 
 import quadtrack as qt
+from quadtrack.controllers.paper import GUST_POLES
 from quadtrack.model.aerodynamics import AeroParams
 from quadtrack.model.motors import MotorModel
 from quadtrack.model.sensors import SensorModel
@@ -44,6 +46,9 @@ CONFIGS: dict[str, qt.Controller] = {
     "recommended (`PaperController.robust()`)": qt.PaperController.robust(),
     "recommended, fast poles (`FAST_POLES`)": qt.PaperController(
         gains=qt.PaperGains.from_poles(**FAST_POLES), options=qt.PaperOptions.robust()),
+    "poles for gusts, observer of order 3 (`GUST_POLES`)": qt.PaperController(
+        gains=qt.PaperGains.from_poles(**GUST_POLES),
+        options=qt.PaperOptions.robust(observer_order=3)),
     "geometric": qt.GeometricController(),
     "PID": qt.CascadedPIDController(),
 }
@@ -54,6 +59,8 @@ def last10(sc: qt.Scenario) -> str:
     res = qt.simulate(sc)
     m = qt.metrics(res)
     e = max(m["errors"][a]["last_10s_max"] for a in "xyz")
+    if not math.isfinite(e):  # stopped before the last 10 s
+        return f"stopped ({m['outcome']})"
     text = f"{e:.2g}" if e < 0.1 else f"{e:.3g}"
     return text if m["outcome"] == "settled" else f"{text} ({m['outcome']})"
 
@@ -61,7 +68,8 @@ def last10(sc: qt.Scenario) -> str:
 def worst(cells: list[str]) -> str:
     """The worst of several seeds' cells (unsettled ones first)."""
     def key(c: str) -> tuple[bool, float]:
-        return ("(" in c, float(c.split()[0]))
+        head = c.split()[0]
+        return ("(" in c, math.inf if head == "stopped" else float(head))
     return max(cells, key=key)
 
 

@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 import quadtrack as qt
 from quadtrack.controllers.altitude import gamma_rates
 from quadtrack.controllers.paper import (
+    GUST_POLES,
     NOPT,
     NSTATE,
     O_AINT,
@@ -404,3 +405,21 @@ def test_observer_of_order_n_has_its_poles_and_needs_a_hurwitz_polynomial():
         qt.PaperOptions(observer_order=4)
     with pytest.raises(ConfigError, match="planar_observer"):
         qt.PaperGains.from_poles(planar_observer=(-1.0, -2.0, -3.0, -4.0))
+
+
+def test_gust_poles_cut_the_turbulence_error_tenfold():
+    """scenarios/gusts_dryden.toml is robust_dryden flown with GUST_POLES and the observer of
+    order 3; on the same turbulence (seed 1) its last-10-s error is under a fifth of the
+    robust configuration's (measured 0.029 m against 0.31 m) and the run settles."""
+    gust = qt.load_scenario("gusts_dryden")
+    assert gust.controller == qt.PaperController(
+        gains=qt.PaperGains.from_poles(**GUST_POLES),
+        options=qt.PaperOptions.robust(observer_order=3))
+    robust = qt.load_scenario("robust_dryden")
+    for f in ("vehicle", "wind", "aero", "seed", "duration", "initial"):
+        assert getattr(gust, f) == getattr(robust, f)
+    assert gust.reference.describe() == robust.reference.describe()
+    r_gust = qt.simulate(gust.with_(seed=1))
+    r_rob = qt.simulate(robust.with_(seed=1))
+    assert qt.metrics(r_gust)["outcome"] == "settled"
+    assert _last10(r_gust) < 0.2 * _last10(r_rob)

@@ -192,6 +192,16 @@ class PaperGains:
 ROBUST_POLES = {"altitude_integral": (-1.5, -1.75, -2.0), "estimator": (-1.5, -1.75, -2.5),
                 "planar_integral": (-1.5, -1.75, -2.0, -2.25, -1.0), "planar_observer": -5.0}
 
+#: Poles for gusts (docs/disturbance-rejection.md §4-5), with ``PaperOptions.robust(
+#: observer_order=3)``: altitude 2.5× and planar 3× the robust poles, a 4× faster estimator
+#: and the observer of order 3 at −10 (triple). Under moderate Dryden turbulence ten times
+#: less error than :meth:`PaperGains.robust`; fragile where the robust poles are not: a large
+#: initial error, and the worst gust combined with a 30 ms motor lag, a 10 ms delay and a
+#: ±20 % mass error reaches the tilt limit (measured: one seed of three).
+GUST_POLES = {"altitude_integral": (-3.75, -4.375, -5.0), "estimator": (-6.0, -7.0, -10.0),
+              "planar_integral": (-4.5, -5.25, -6.0, -6.75, -3.0),
+              "planar_observer": (-10.0, -10.0, -10.0)}
+
 
 def _loop_coefficients(loop: str, poles, default, integral_poles):
     """(monic coefficients of the loop without its integral, integral gain or None): from
