@@ -43,6 +43,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.toml"
+RIGID = ROOT / "scenarios" / "rigid.toml"  # the paper's experiment on the rigid-body plant
 
 # --- code run in subprocesses ---------------------------------------------------
 _FIRST_CALL = r"""
@@ -95,6 +96,10 @@ if len(sys.argv) > 3 and sys.argv[3] == "models":  # every model on, a seed per 
                       sensors=SensorModel.motion_capture())
     _get = Varied.__getitem__
     Varied.__getitem__ = lambda self, i: _get(self, i).with_(seed=i)
+elif len(sys.argv) > 3 and sys.argv[3] in ("geometric", "pid"):  # the baselines' laws
+    import quadtrack as qt
+    law = qt.GeometricController() if sys.argv[3] == "geometric" else qt.CascadedPIDController()
+    base = base.with_(controller=law)
 run_batch(Varied(base.with_(duration=0.05), 4, 0))  # warm-up (load compiled code)
 rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
@@ -234,13 +239,15 @@ def bench_compile() -> dict:
     return {"cold": cold, "warm": warm}
 
 
-def bench_batch(sizes: Sequence[int], repeats: int, kind: str = "ideal") -> list[dict]:
+def bench_batch(sizes: Sequence[int], repeats: int, kind: str = "ideal",
+                scenario: Path | None = None) -> list[dict]:
     """Each N in fresh subprocesses: ``repeats`` times for N ≤ 2,000, once above
     (the VM's speed varies with its host: the best and the median are reported);
-    ``kind`` "models": every model on, each run its own seed."""
+    ``kind`` "models": every model on, each run its own seed; "geometric", "pid": that
+    law flies ``scenario`` (default: the paper's experiment) instead of its own."""
     out = []
     for n in sizes:
-        runs = [_py(_BATCH, str(PAPER), str(n), kind)
+        runs = [_py(_BATCH, str(scenario or PAPER), str(n), kind)
                 for _ in range(repeats if n <= 2000 else 1)]
         rates = [r["runs_per_s"] for r in runs]
         best = max(runs, key=lambda r: r["runs_per_s"])
@@ -273,7 +280,9 @@ def _fmt(results: dict) -> str:
                      f"({1e3 * m['models']['best_s']:.1f} best) vs ideal "
                      f"{1e3 * m['ideal']['median_s']:.1f} ms ({1e3 * m['ideal']['best_s']:.1f}):"
                      f" {m['ratio_median']:.2f}x median, {m['ratio_best']:.2f}x best")
-    for key, label in (("batch", "batch"), ("batch_models", "batch, models + seeds")):
+    for key, label in (("batch", "batch"), ("batch_models", "batch, models + seeds"),
+                       ("batch_geometric", "batch, geometric (rigid.toml)"),
+                       ("batch_pid", "batch, PID (rigid.toml)")):
         for b in results.get(key, []):
             rates = ", ".join(f"{r:.0f}" for r in b["runs_per_s_all"])
             lines.append(f"{label} N={b['n']:6d}: {b['wall_s']:8.1f} s, "
@@ -295,8 +304,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--batch-repeats", type=int, default=3,
                     help="subprocesses per batch size up to N = 2,000")
     ap.add_argument("--skip-compile", action="store_true")
+    ap.add_argument("--laws-only", action="store_true",
+                    help="only the geometric and PID batches, merged into --out's results")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
+    if args.laws_only:
+        results = json.loads(Path(args.out).read_text())
+        for law in ("geometric", "pid"):
+            results[f"batch_{law}"] = bench_batch(args.batch_sizes, args.batch_repeats, law,
+                                                  RIGID)
+        print(_fmt(results))
+        Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
+        print(f"wrote {args.out}")
+        return 0
     results: dict = {"machine": _machine()}
     results["paper"] = bench_paper(args.rounds, args.repeats, args.adaptive_zoh_repeats)
     print(_fmt(results), flush=True)
@@ -305,6 +325,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     results["models"] = bench_models(max(1, args.rounds // 2), args.repeats)
     results["batch"] = bench_batch(args.batch_sizes, args.batch_repeats)
     results["batch_models"] = bench_batch([1000], args.batch_repeats, "models")
+    for law in ("geometric", "pid"):  # issue 14: the baselines' batches, measured likewise
+        results[f"batch_{law}"] = bench_batch(args.batch_sizes, args.batch_repeats, law, RIGID)
     results["machine"]["loadavg_at_end"] = os.getloadavg()
     print(_fmt(results))
     Path(args.out).write_text(json.dumps(results, indent=2) + "\n")

@@ -101,8 +101,8 @@ def test_bad_user_laws_give_named_errors(circle):
         qt.CompiledController(wrong_size_law, n_states=1)
     with pytest.raises(ConfigError, match="needs a numba.njit function"):
         qt.CompiledController(three)
-    with pytest.raises(ConfigError, match="n_states must be an integer in 0..8"):
-        qt.PythonController(three, n_states=9)
+    with pytest.raises(ConfigError, match="n_states must be an integer in 0..12"):
+        qt.PythonController(three, n_states=13)
 
     class NoLaw(qt.PaperController):
         law = None
