@@ -423,3 +423,24 @@ def test_gust_poles_cut_the_turbulence_error_tenfold():
     r_rob = qt.simulate(robust.with_(seed=1))
     assert qt.metrics(r_gust)["outcome"] == "settled"
     assert _last10(r_gust) < 0.2 * _last10(r_rob)
+
+
+@pytest.mark.parametrize(("rate", "tol"), [(1000.0, 0.01), (100.0, 0.03)])
+def test_sampled_observer_of_order_3_rejects_like_the_continuous_one(rate, tol):
+    """Under a zero-order hold the observer of order 3 is integrated from the tick's
+    estimates (paper_state_derivative): on the sinusoidal push of the test above its steady
+    x error stays within 1 % (1 kHz) and 3 % (100 Hz) of the continuous closed form
+    (measured: −0.12 % and −1.1 %, 2.0 mm)."""
+    poles = {**ROBUST_POLES, "planar_observer": (-5.0, -5.0, -5.0)}
+    g = qt.PaperGains.from_poles(**poles)
+    ctrl = qt.PaperController(gains=g, options=qt.PaperOptions.robust(observer_order=3))
+    F0, w = 0.2, 0.5
+    sc = HOVER.with_(controller=ctrl, duration=60.0, control="zoh", control_rate=rate,
+                     disturbance=Disturbance(force=DisturbanceProfile(amplitude=(F0, 0.0, 0.0),
+                                                                      frequency=w)))
+    res = qt.simulate(sc)
+    assert res.status_name == "completed"
+    ex = res.x[res.t >= 60.0 - 2 * (2 * np.pi / w), 0]
+    got = 0.5 * (ex.max() - ex.min())
+    want = _push_to_error(g, 3, w) * F0 / VEH.mass
+    assert got == pytest.approx(want, rel=tol)
