@@ -23,6 +23,7 @@ from __future__ import annotations
 import re
 import sys
 import time
+import types
 from pathlib import Path
 
 import numpy as np
@@ -57,26 +58,17 @@ thrust_acceleration_t = inlined(vehicle.thrust_acceleration_t)
 rigid_body_rotation = inlined(vehicle.rigid_body_rotation)
 
 
-@njit(inline="always", **OPTS)
-def sincos_select(x):
-    """mathfn.sincos with the quadrant chosen by selects and no libm fallback."""
-    k = np.floor(x * mf.TWO_OVER_PI + 0.5)
-    r = ((x - k * mf.PIO2_1) - k * mf.PIO2_2) - k * mf.PIO2_3
-    z = r * r
-    z2 = z * z
-    z4 = z2 * z2
-    z8 = z4 * z4
-    s = r * poly8(z, z2, z4, z8, mf.S1, mf.S3, mf.S5, mf.S7, mf.S9, mf.S11, mf.S13, mf.S15,
-                      mf.S17)
-    c = poly8(z, z2, z4, z8, mf.C0, mf.C2, mf.C4, mf.C6, mf.C8, mf.C10, mf.C12, mf.C14,
-                  mf.C16)
-    q = k - 4.0 * np.floor(k * 0.25)  # k mod 4
-    odd = (q == 1.0) | (q == 3.0)
-    ss = c if odd else s
-    cc = s if odd else c
-    ss = -ss if q >= 2.0 else ss
-    cc = -cc if (q == 1.0) | (q == 2.0) else cc
-    return ss, cc
+def inlined_with(f, **callees):
+    """:func:`inlined` with some of the globals ``f`` calls replaced (their inlined copies),
+    so that no call is left inside it either."""
+    py = f.py_func
+    g = dict(py.__globals__, **callees)
+    return njit(inline="always", **OPTS)(types.FunctionType(py.__code__, g, py.__name__,
+                                                             py.__defaults__, py.__closure__))
+
+
+#: the package's branch-free sincos (quadrant by selects, no libm fallback), re-jitted inline
+sincos_select = inlined_with(mf.sincos_lanes, _poly8=poly8)
 
 
 @njit(inline="always", **OPTS)

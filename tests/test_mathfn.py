@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -10,7 +11,17 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from quadtrack.jit import kernel
-from quadtrack.mathfn import PIO2_1, PIO2_2, PIO2_3, REDUCTION_LIMIT, sincos
+from quadtrack.mathfn import (
+    PIO2_1,
+    PIO2_2,
+    PIO2_3,
+    REDUCTION_LIMIT,
+    TANH_C,
+    TANH_SMALL,
+    sincos,
+    sincos_lanes,
+    tanh_lanes,
+)
 from quadtrack.model.rotations import attitude_trig
 
 
@@ -74,3 +85,101 @@ def test_pi_over_two_split():
     for part in (PIO2_1, PIO2_2):  # 33 significant bits: k·part exact for |k| < 2**20
         m, _ = math.frexp(part)
         assert (m * 2**33).is_integer()
+
+
+# --- the branch-free variants for lane loops (issue 14) -----------------------------------------
+@kernel(inline=False)
+def _tanh_many(xs, out):
+    for i in range(xs.shape[0]):
+        out[i] = tanh_lanes(xs[i])
+
+
+@kernel(inline=False)
+def _sincos_lanes_many(xs, s, c):
+    for i in range(xs.shape[0]):
+        s[i], c[i] = sincos_lanes(xs[i])
+
+
+@kernel(inline=False)
+def _sincos_many_scalar(xs, s, c):
+    for i in range(xs.shape[0]):
+        s[i], c[i] = sincos(xs[i])
+
+
+def _tanh_ulps(xs: np.ndarray) -> np.ndarray:
+    out = np.empty_like(xs)
+    _tanh_many(xs, out)
+    ref = np.tanh(xs)
+    return np.abs(out - ref) / np.spacing(np.abs(ref))
+
+
+@pytest.mark.parametrize("span", [1e-3, TANH_SMALL, 1.0, 3.0, 10.0, 19.0, 40.0])
+def test_tanh_lanes_within_3_ulp_of_libm(span):
+    """Measured: ≤ 1 ulp below 0.4 (Taylor), ≤ 3 ulp above (exponential form)."""
+    xs = np.random.default_rng(11).uniform(-span, span, 100_000)
+    assert _tanh_ulps(xs).max() <= 3.0
+
+
+@given(st.floats(allow_nan=False, allow_infinity=True))
+def test_tanh_lanes_matches_libm_everywhere(x):
+    got = _tanh_ulps(np.array([x]))[0]
+    assert got <= 3.0 or abs(x) < 1e-300  # subnormal results: spacing is absolute there
+
+
+def test_tanh_lanes_edges():
+    xs = np.array([0.0, 1e-300, -5e-324, TANH_SMALL, -TANH_SMALL, np.nextafter(TANH_SMALL, 0),
+                   19.1, -19.1, 1e300, math.inf, -math.inf, math.nan])
+    out = np.empty_like(xs)
+    _tanh_many(xs, out)
+    np.testing.assert_array_equal(out[:3], xs[:3])  # tanh x = x for tiny x
+    assert np.all(_tanh_ulps(xs[3:6]) <= 3.0)
+    np.testing.assert_array_equal(out[6:11], [1.0, -1.0, 1.0, 1.0, -1.0])
+    assert math.isnan(out[11])
+
+
+def test_tanh_taylor_coefficients_are_the_series():
+    # tanh x = x − x³/3 + 2x⁵/15 − 17x⁷/315 + 62x⁹/2835 − …
+    np.testing.assert_allclose(TANH_C[:4], [-1 / 3, 2 / 15, -17 / 315, 62 / 2835], rtol=1e-15)
+
+
+def test_sincos_lanes_equals_sincos_and_libm():
+    """The select version is sincos (same reduction and polynomials) for |x| < 1e5, away
+    from the ties of the rounding; NaN for non-finite x."""
+    xs = np.random.default_rng(5).uniform(-0.99 * REDUCTION_LIMIT, 0.99 * REDUCTION_LIMIT,
+                                          50_000)
+    xs[:20_000] *= 1e-4  # small arguments too
+    s1, c1, s2, c2 = (np.empty_like(xs) for _ in range(4))
+    _sincos_lanes_many(xs, s1, c1)
+    _sincos_many_scalar(xs, s2, c2)
+    np.testing.assert_array_equal(s1, s2)
+    np.testing.assert_array_equal(c1, c2)
+    assert np.abs(s1 - np.sin(xs)).max() <= 2.3e-16 and np.abs(c1 - np.cos(xs)).max() <= 2.3e-16
+    bad = np.array([math.nan, math.inf, -math.inf])
+    s, c = np.empty(3), np.empty(3)
+    _sincos_lanes_many(bad, s, c)
+    assert np.all(np.isnan(s)) and np.all(np.isnan(c))
+
+
+@given(st.floats(-1e5, 1e5, allow_nan=False))
+def test_sincos_lanes_matches_libm(x):
+    s, c = sincos_lanes(x)
+    assert abs(s - math.sin(x)) <= 2.3e-16 and abs(c - math.cos(x)) <= 2.3e-16
+
+
+def _has_avx2() -> bool:
+    try:
+        return " avx2" in open("/proc/cpuinfo").read()
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not _has_avx2(), reason="the vector check is written for AVX2 machines")
+def test_lane_loops_of_the_branch_free_functions_vectorise():
+    """What they exist for: a loop over lanes calling them compiles to packed-double
+    vector instructions (LLVM's loop vectoriser), where the libm versions stay calls."""
+    xs = np.linspace(-3.0, 3.0, 64)
+    _tanh_many(xs, np.empty_like(xs))
+    _sincos_lanes_many(xs, np.empty_like(xs), np.empty_like(xs))
+    for f in (_tanh_many, _sincos_lanes_many):
+        asm = "\n".join(f.inspect_asm().values())
+        assert re.search(r"\bv(fmadd|mul|add|div)\w*pd\s+[^\n]*%[yz]mm", asm), f

@@ -13,7 +13,18 @@ reason: re-association would fold the three parts of π/2 back into one and the
 reduction error would grow to 4e-17·|x| (measured). Tests: tests/test_mathfn.py.
 
 (An inline tanh for γ+ was tried the same way: within 3 ulp of libm, but no faster —
-its latency, not the call, is what costs.)"""
+its latency, not the call, is what costs.)
+
+**Branch-free variants for lane loops** (:func:`sincos_lanes`, :func:`tanh_lanes`): a loop
+over runs in lockstep vectorises only if its body has no call and no branch LLVM cannot
+turn into selects (docs/accelerators.md, "The lane engine on the CPU first"). These
+compute every candidate and select: :func:`sincos_lanes` is :func:`sincos` with the
+quadrant chosen by selects and no libm fallback (equal to it for |x| < 1e5 but at the
+ties of the rounding, NaN for non-finite x, less accurate beyond 1e5); :func:`tanh_lanes`
+is the Taylor series (16 terms) for |x| < 0.4 and (1 − e^(−2|x|))/(1 + e^(−2|x|)) above,
+with e^(−y) by Cody–Waite reduction (k ln 2, ln 2 split in two), a degree-13 Taylor
+polynomial and an exact scale 2^(−k) from an integer shift. Tests against libm:
+tests/test_mathfn.py."""
 
 from __future__ import annotations
 
@@ -34,6 +45,33 @@ REDUCTION_LIMIT = 1.0e5
 S1, S3, S5, S7, S9, S11, S13, S15, S17 = ((-1.0) ** k / math.factorial(2 * k + 1)
                                           for k in range(9))
 C0, C2, C4, C6, C8, C10, C12, C14, C16 = ((-1.0) ** k / math.factorial(2 * k) for k in range(9))
+
+
+def _tanh_taylor(n: int) -> tuple[float, ...]:
+    """c_k of tanh x = Σ_k c_k x^(2k−1), k = 1..n: c_k = 2^(2k)(2^(2k) − 1) B_(2k)/(2k)!
+    (Bernoulli numbers B in exact rational arithmetic, then rounded once)."""
+    from fractions import Fraction
+
+    b = [Fraction(1)] + [Fraction(0)] * (2 * n)
+    for m in range(1, 2 * n + 1):
+        b[m] = -sum(math.comb(m + 1, k) * b[k] for k in range(m)) / (m + 1)
+    return tuple(float(Fraction(2 ** (2 * k) * (2 ** (2 * k) - 1)) * b[2 * k]
+                       / math.factorial(2 * k)) for k in range(1, n + 1))
+
+
+#: below this |x| tanh_lanes uses the Taylor series (the first omitted term, k = 17, is
+#: below 3e-20·|x| there; above it the exponential form loses no more than 2 ulp)
+TANH_SMALL = 0.4
+#: tanh x = x + x³ Σ_{k≥2} c_k x^(2k−4): c_2 … c_16
+TANH_C = _tanh_taylor(16)[1:]
+#: |x| at which tanh rounds to ±1 (2 e^(−2x) < 2⁻⁵⁴ beyond 19.06): the exponent is clamped
+TANH_ONE = 20.0
+#: ln 2 = LN2_HI + LN2_LO, LN2_HI with 32 significant bits (k·LN2_HI exact for |k| < 2²¹)
+LN2_HI = 6.93147180369123816490e-01
+LN2_LO = 1.90821492927058770002e-10
+INV_LN2 = 1.4426950408889634
+#: 1/k!, k = 13 … 0 (Horner order): e^r on |r| ≤ ln2/2 to < 2e-18
+EXP_C = tuple(1.0 / math.factorial(k) for k in range(13, -1, -1))
 
 
 @kernel
@@ -65,3 +103,54 @@ def sincos(x: float) -> tuple[float, float]:
         return -s, -c
     return -c, s
 
+
+
+@kernel(inline=True)
+def sincos_lanes(x: float) -> tuple[float, float]:
+    """(sin x, cos x) without branches (:func:`sincos`'s reduction and polynomials, the
+    quadrant by selects, no libm fallback): for loops LLVM vectorises across lanes."""
+    k = math.floor(x * TWO_OVER_PI + 0.5)
+    r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3
+    z = r * r
+    z2 = z * z
+    z4 = z2 * z2
+    z8 = z4 * z4
+    s = r * _poly8(z, z2, z4, z8, S1, S3, S5, S7, S9, S11, S13, S15, S17)
+    c = _poly8(z, z2, z4, z8, C0, C2, C4, C6, C8, C10, C12, C14, C16)
+    q = k - 4.0 * math.floor(k * 0.25)  # k mod 4 in {0, 1, 2, 3}
+    odd = (q == 1.0) | (q == 3.0)
+    ss = c if odd else s
+    cc = s if odd else c
+    ss = -ss if q >= 2.0 else ss
+    cc = -cc if (q == 1.0) | (q == 2.0) else cc
+    return ss, cc
+
+
+@kernel(inline=True)
+def exp_neg_lanes(y: float) -> float:
+    """e^(−y) for 0 ≤ y ≤ 2·TANH_ONE, without branches: y = k ln 2 − r, |r| ≤ ln2/2,
+    e^(−y) = e^r 2^(−k) (the scale exact: one over an integer power of two)."""
+    k = math.floor(y * INV_LN2 + 0.5)
+    r = (k * LN2_HI - y) + k * LN2_LO
+    p = 0.0
+    for c in EXP_C:
+        p = p * r + c
+    return p / float(1 << int(k))
+
+
+@kernel(inline=True)
+def tanh_lanes(x: float) -> float:
+    """tanh x without branches (both forms computed, one selected; see the module
+    docstring): within 3 ulp of libm, ±1 beyond ±19.06 and for ±inf, NaN for NaN (the
+    sign of a zero is not kept: the project's fast-math flags include ``nsz``)."""
+    a = abs(x)
+    z = x * x
+    p = 0.0
+    for c in TANH_C[::-1]:
+        p = p * z + c
+    small = x + x * z * p
+    e = exp_neg_lanes(2.0 * (a if a < TANH_ONE else TANH_ONE))
+    big = (1.0 - e) / (1.0 + e)
+    big = big if x > 0.0 else -big
+    t = small if a < TANH_SMALL else big
+    return t if x == x else x
