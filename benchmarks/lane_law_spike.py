@@ -97,15 +97,24 @@ def _col(typingctx, lc):
 @overload(operator.setitem)
 def _setitem(lc, j, v):
     if isinstance(lc, LaneColumnType):
-        def impl(lc, j, v):
-            _arr(lc)[j, _col(lc)] = v
+        if lc.arr.ndim == 1:  # flat struct-of-arrays: row j of lane l at j·L + l, L constant
+            def impl(lc, j, v):
+                _arr(lc)[j * L + _col(lc)] = v
+        else:
+            def impl(lc, j, v):
+                _arr(lc)[j, _col(lc)] = v
         return impl
+
 
 @overload(operator.getitem)
 def _getitem(lc, j):
     if isinstance(lc, LaneColumnType):
-        def impl(lc, j):
-            return _arr(lc)[j, _col(lc)]
+        if lc.arr.ndim == 1:
+            def impl(lc, j):
+                return _arr(lc)[j * L + _col(lc)]
+        else:
+            def impl(lc, j):
+                return _arr(lc)[j, _col(lc)]
         return impl
 
 

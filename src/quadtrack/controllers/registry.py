@@ -154,10 +154,20 @@ def controller_states(x):
             x[IXC + 7], x[IXC + 8], x[IXC + 9], x[IXC + 10], x[IXC + 11])
 
 
-@kernel(inline=True)
-def store_states(dx, d) -> None:
+def store_states(dx, d) -> None:  # pragma: no cover
     """dx[IXC:IXC+len(d)] = the tuple d, and zero in the law's unused slots up to NXC."""
-    for i in range(len(d)):
-        dx[IXC + i] = d[i]
-    for i in range(len(d), NXC):
-        dx[IXC + i] = 0.0
+    raise NotImplementedError("compiled code only")
+
+
+@overload(store_states, inline="always")
+def _store_states(dx, d):
+    # one store per slot, written out: a loop with the tuple indexed at run time would put
+    # the tuple in memory, and a lane loop around the law would no longer vectorise
+    # (benchmarks/lane_loop_spike.py)
+    if not isinstance(d, types.BaseTuple):
+        return None
+    lines = [f"    dx[{IXC + i}] = d[{i}]" for i in range(len(d))]
+    lines += [f"    dx[{IXC + i}] = 0.0" for i in range(len(d), NXC)]
+    ns: dict = {}
+    exec("def impl(dx, d):\n" + "\n".join(lines) + "\n", ns)
+    return ns["impl"]
