@@ -168,6 +168,6 @@ def _store_states(dx, d):
         return None
     lines = [f"    dx[{IXC + i}] = d[{i}]" for i in range(len(d))]
     lines += [f"    dx[{IXC + i}] = 0.0" for i in range(len(d), NXC)]
-    ns: dict = {}
+    ns: dict = {"__name__": __name__}  # the generated function's module: this one
     exec("def impl(dx, d):\n" + "\n".join(lines) + "\n", ns)
     return ns["impl"]
