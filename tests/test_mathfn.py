@@ -88,13 +88,13 @@ def test_pi_over_two_split():
 
 
 # --- the branch-free variants for lane loops (issue 14) -----------------------------------------
-@kernel(inline=False)
+@kernel(inline=False, cache=False)  # not cached: the test reads its machine code
 def _tanh_many(xs, out):
     for i in range(xs.shape[0]):
         out[i] = tanh_lanes(xs[i])
 
 
-@kernel(inline=False)
+@kernel(inline=False, cache=False)  # not cached: the test reads its machine code
 def _sincos_lanes_many(xs, s, c):
     for i in range(xs.shape[0]):
         s[i], c[i] = sincos_lanes(xs[i])

@@ -82,11 +82,8 @@ def _poly8(z, z2, z4, z8, a0, a1, a2, a3, a4, a5, a6, a7, a8) -> float:
 
 
 @kernel(inline=True)
-def sincos(x: float) -> tuple[float, float]:
-    """(sin x, cos x) [x in rad]; see the module docstring for the accuracy."""
-    if not abs(x) < REDUCTION_LIMIT:  # also NaN and ±inf: libm's answer
-        return math.sin(x), math.cos(x)
-    k = round(x * TWO_OVER_PI)
+def _reduced_sincos(x: float, k) -> tuple[float, float]:
+    """(sin r, cos r) of r = x − kπ/2 (Cody–Waite, three parts of π/2), Taylor by Estrin."""
     r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3
     z = r * r
     z2 = z * z
@@ -94,6 +91,16 @@ def sincos(x: float) -> tuple[float, float]:
     z8 = z4 * z4
     s = r * _poly8(z, z2, z4, z8, S1, S3, S5, S7, S9, S11, S13, S15, S17)
     c = _poly8(z, z2, z4, z8, C0, C2, C4, C6, C8, C10, C12, C14, C16)
+    return s, c
+
+
+@kernel(inline=True)
+def sincos(x: float) -> tuple[float, float]:
+    """(sin x, cos x) [x in rad]; see the module docstring for the accuracy."""
+    if not abs(x) < REDUCTION_LIMIT:  # also NaN and ±inf: libm's answer
+        return math.sin(x), math.cos(x)
+    k = round(x * TWO_OVER_PI)
+    s, c = _reduced_sincos(x, k)
     q = int(k) & 3
     if q == 0:
         return s, c
@@ -110,13 +117,7 @@ def sincos_lanes(x: float) -> tuple[float, float]:
     """(sin x, cos x) without branches (:func:`sincos`'s reduction and polynomials, the
     quadrant by selects, no libm fallback): for loops LLVM vectorises across lanes."""
     k = math.floor(x * TWO_OVER_PI + 0.5)
-    r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3
-    z = r * r
-    z2 = z * z
-    z4 = z2 * z2
-    z8 = z4 * z4
-    s = r * _poly8(z, z2, z4, z8, S1, S3, S5, S7, S9, S11, S13, S15, S17)
-    c = _poly8(z, z2, z4, z8, C0, C2, C4, C6, C8, C10, C12, C14, C16)
+    s, c = _reduced_sincos(x, k)
     q = k - 4.0 * math.floor(k * 0.25)  # k mod 4 in {0, 1, 2, 3}
     odd = (q == 1.0) | (q == 3.0)
     ss = c if odd else s
