@@ -61,7 +61,14 @@ NSTATE = 3  # ẑ2, σ11, σ12: the paper's states
 STATE_NAMES = ("zhat2", "sigma11", "sigma12", "eta_z", "eta_x", "eta_y", "zeta_x", "zeta_y",
                "zeta2_x", "zeta2_y", "zeta3_x", "zeta3_y")
 XC_ETA_Z, XC_ETA_X, XC_ETA_Y, XC_ZETA_X, XC_ZETA_Y = 3, 4, 5, 6, 7
-XC_ZETA2_X, XC_ZETA3_X = 8, 10  # ζ2 (x, y) and ζ3 (x, y) of the observer of order 2, 3 (R8)
+XC_ZETA2_X, XC_ZETA2_Y, XC_ZETA3_X, XC_ZETA3_Y = 8, 9, 10, 11  # observer of order 2, 3 (R8)
+
+
+@kernel(inline=True)
+def observer_states(xc):
+    """(ζ1_x, ζ1_y, ζ2_x, ζ2_y, ζ3_x, ζ3_y): the horizontal observer's slots of ``xc``."""
+    return (xc[XC_ZETA_X], xc[XC_ZETA_Y], xc[XC_ZETA2_X], xc[XC_ZETA2_Y], xc[XC_ZETA3_X],
+            xc[XC_ZETA3_Y])
 
 
 @dataclass(frozen=True)
@@ -164,7 +171,10 @@ class PaperGains:
             extra["Ki"] = Ki
         if planar_observer is not None:
             obs = planar_observer if np.ndim(planar_observer) else (planar_observer,)
-            n = len(obs) if 1 <= len(obs) <= 3 else 1  # otherwise the check below names it
+            n = len(obs)
+            if not 1 <= n <= 3:
+                raise ConfigError(f"poles of the planar_observer loop: expected 1, 2 or 3 poles "
+                                  f"(observer_order 1, 2, 3), got {n} ({planar_observer!r})")
             c = characteristic_coefficients("planar_observer", obs, n)
             for k in range(1, n + 1):
                 extra[f"Gamma2{k}"] = -c[k]
@@ -444,7 +454,8 @@ def paper_output_t(y, tr, xc, ref, C, O, u):
                               ff4 * ref[2, 4], C[G_KP], C[G_KD], g11, g12, g13, O[O_GDOT],
                               C[G_KI] * w, C[G_KI] * dw, O[O_ZDD] != 0)
     order = O[O_DOB]
-    dist = (horizontal_disturbance(xc, y[3], y[4], C[G_G21], C[G_G22], C[G_G23], order)
+    dist = (horizontal_disturbance(observer_states(xc), y[3], y[4], C[G_G21], C[G_G22],
+                                   C[G_G23], order)
             if dob else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     kix = C[G_KIX] if pint else 0.0
     gp, gpd, gpdd = gam, gdot, gddot
@@ -487,7 +498,8 @@ def paper_state_derivative(y, xc, xt, ref, u, C, O):
     order = O[O_DOB]
     dist = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if dob:
-        dist = horizontal_disturbance(xt, y[3], y[4], C[G_G21], C[G_G22], C[G_G23], order)
+        dist = horizontal_disturbance(observer_states(xt), y[3], y[4], C[G_G21], C[G_G22],
+                                      C[G_G23], order)
         tm = u[0] / C[V_M]
         if O[O_KAPPA]:
             tm = tm * thrust_scale(a, xt[1], z1, C[G_G12], C[V_G], ref[2, 2])
@@ -566,10 +578,11 @@ class PaperController(Controller):
             xc[1] = ref0[2, 2] - (belief or VehicleParams()).gravity - g.Gamma12 * z1
             xc[2] = ref0[2, 3] - g.Gamma13 * z1
         if self.options.planar_observer:
+            slots = ((XC_ZETA_X, XC_ZETA_Y), (XC_ZETA2_X, XC_ZETA2_Y), (XC_ZETA3_X, XC_ZETA3_Y))
             gk = (g.Gamma21, g.Gamma22, g.Gamma23)
             for k in range(self.options.observer_order):  # d̂_k(0) = 0 (R8)
-                xc[XC_ZETA_X + 2 * k] = gk[k] * x0[3]
-                xc[XC_ZETA_Y + 2 * k] = gk[k] * x0[4]
+                xc[slots[k][0]] = gk[k] * x0[3]
+                xc[slots[k][1]] = gk[k] * x0[4]
         return xc
 
     @classmethod

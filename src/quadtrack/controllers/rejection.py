@@ -91,17 +91,17 @@ def integral_weight(gam: float, sigma: float, delta: float):
 
 
 @kernel(inline=True)
-def horizontal_disturbance(xc, vx: float, vy: float, g21: float, g22: float, g23: float,
+def horizontal_disturbance(zeta, vx: float, vy: float, g21: float, g22: float, g23: float,
                            order: int):
     """(d̂_x, d̂_y, ḋ̂_x, ḋ̂_y, d̈̂_x, d̈̂_y) of (R4)/(R8): d̂_k = ζ_k − Γ2k V for the k ≤
-    ``order`` estimates of the observer, zero beyond it. ``xc`` holds the controller states
-    (ζ1 = ζ_x, ζ_y at x[18:20], ζ2 at x[20:22], ζ3 at x[22:24])."""
-    d1x, d1y = xc[6] - g21 * vx, xc[7] - g21 * vy
+    ``order`` estimates of the observer, zero beyond it; ``zeta`` = (ζ1_x, ζ1_y, ζ2_x, ζ2_y,
+    ζ3_x, ζ3_y), the observer's states."""
+    d1x, d1y = zeta[0] - g21 * vx, zeta[1] - g21 * vy
     d2x, d2y, d3x, d3y = 0.0, 0.0, 0.0, 0.0
     if order >= 2:
-        d2x, d2y = xc[8] - g22 * vx, xc[9] - g22 * vy
+        d2x, d2y = zeta[2] - g22 * vx, zeta[3] - g22 * vy
     if order >= 3:
-        d3x, d3y = xc[10] - g23 * vx, xc[11] - g23 * vy
+        d3x, d3y = zeta[4] - g23 * vx, zeta[5] - g23 * vy
     return d1x, d1y, d2x, d2y, d3x, d3y
 
 
