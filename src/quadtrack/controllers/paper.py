@@ -373,7 +373,7 @@ class PaperOptions:
 def check_integral_loops(gains: PaperGains, options: PaperOptions) -> None:
     """With an integral option on, its loop polynomial must be Hurwitz (ConfigError naming
     the gain otherwise): λ³ + k_dλ² + k_pλ + k_i (R2), λ⁵ + K_jλ⁴ + K_aλ³ + K_dλ² + K_pλ + K_i
-    (R3). The observer pole Γ21 must be negative (R4), its polynomial Hurwitz (R8)."""
+    (R3), and the horizontal observer's λⁿ − Γ21λⁿ⁻¹ − … − Γ2n (R4, R8; n = 1: Γ21 < 0)."""
     g = gains
     checks = []
     if options.altitude_integral:
@@ -382,6 +382,11 @@ def check_integral_loops(gains: PaperGains, options: PaperOptions) -> None:
     if options.planar_integral:
         checks.append(("Ki", "planar_integral", "λ⁵ + K_j λ⁴ + K_a λ³ + K_d λ² + K_p λ + K_i",
                        [1.0, g.Kj, g.Ka, g.Kd, g.Kp, g.Ki]))
+    if options.planar_observer:  # λⁿ − Γ21λⁿ⁻¹ − … − Γ2n (R8); n = 1: Γ21 < 0 (R4)
+        n = options.observer_order
+        poly = ("λ − Γ21", "λ² − Γ21λ − Γ22", "λ³ − Γ21λ² − Γ22λ − Γ23")[n - 1]
+        checks.append((", ".join(f"Gamma2{k}" for k in range(1, n + 1)), "planar_observer",
+                       poly, [1.0, -g.Gamma21, -g.Gamma22, -g.Gamma23][:n + 1]))
     for gain, option, poly, coeffs in checks:
         roots = np.roots(coeffs)
         if coeffs[-1] <= 0.0 or np.any(roots.real >= 0.0):
@@ -389,20 +394,6 @@ def check_integral_loops(gains: PaperGains, options: PaperOptions) -> None:
                 f"controller.gains.{gain}: with {option} = true the loop {poly} must be Hurwitz; "
                 f"its roots are {np.round(roots, 4).tolist()} (PaperGains.from_poles("
                 f"{option}=...) places them)")
-    n = options.observer_order
-    if options.planar_observer and n == 1 and not g.Gamma21 < 0.0:
-        raise ConfigError(f"controller.gains.Gamma21: with planar_observer = true the observer "
-                          f"pole Γ21 must be negative, got {g.Gamma21}")
-    if options.planar_observer and n > 1:
-        coeffs = [1.0, -g.Gamma21, -g.Gamma22, -g.Gamma23][:n + 1]
-        roots = np.roots(coeffs)
-        if coeffs[-1] <= 0.0 or np.any(roots.real >= 0.0):
-            names = ", ".join(f"Gamma2{k}" for k in range(1, n + 1))
-            raise ConfigError(
-                f"controller.gains.{names}: with observer_order = {n} the observer polynomial "
-                f"λⁿ − Γ21λⁿ⁻¹ − … − Γ2n (n = {n}, R8) must be Hurwitz; its roots are "
-                f"{np.round(roots, 4).tolist()} "
-                f"(PaperGains.from_poles(planar_observer=<{n} poles>) places them)")
 
 
 @kernel(inline=True)
