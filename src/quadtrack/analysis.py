@@ -42,6 +42,11 @@ PEAK_NAMES = ("thrust_max", "thrust_min", "L_abs_max", "M_abs_max", "N_abs_max",
 NPEAK = len(PEAK_NAMES)
 #: Rotor speed within this of a limit counts as saturated [rad/s].
 SAT_ATOL = 1e-9
+#: A rotor at a lower limit ω_min >= 0 counts as saturated when ω² − ω_min² is below this
+#: fraction of the sample's Σω²: the allocation trims ω² to the limit up to its round-off
+#: (≈ 1e-16 Σω²), which the square root turns into ω ≈ 1e-7 rad/s at ω_min = 0, far above
+#: SAT_ATOL (the flag flickered with the last bits of a run).
+SAT_RTOL2 = 1e-12
 OUTCOMES = ("settled", "unsettled", "diverged", "tilt_limit", "non_finite", "interrupted",
             "solver_failed")
 
@@ -112,8 +117,13 @@ def record_sample(acc, S, t, x, ref, u_act, omega, t_final, settle_tol, wlo, whi
     if S[S_SAT_PREV] > 0.5:
         S[S_SAT_TIME] += t - S[S_T_PREV]
     sat = False
+    tol2 = SAT_RTOL2 * (omega[0] * omega[0] + omega[1] * omega[1] + omega[2] * omega[2]
+                        + omega[3] * omega[3])
     for j in range(4):
-        if omega[j] <= wlo + SAT_ATOL or omega[j] >= whi - SAT_ATOL:
+        w = omega[j]
+        if w <= wlo + SAT_ATOL or w >= whi - SAT_ATOL:
+            sat = True
+        elif wlo >= 0.0 and w * w - wlo * wlo <= tol2:
             sat = True
     S[S_SAT_PREV] = 1.0 if sat else 0.0
     S[S_T_PREV] = t

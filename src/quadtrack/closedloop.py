@@ -25,10 +25,8 @@ from __future__ import annotations
 
 import math
 
-from numba.extending import overload
-
 from .controllers.registry import law_held, law_output
-from .jit import kernel
+from .jit import compiled_overload, kernel
 from .layout import (
     IDRY,
     IMOT,
@@ -172,7 +170,7 @@ def actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx) -> None: 
     raise NotImplementedError("compiled code only")
 
 
-@overload(actuator_chain, inline="always")
+@compiled_overload(actuator_chain)
 def _actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx):
     if not isinstance(flown, FlownType):
         return None
@@ -195,7 +193,7 @@ def environment_forces(flown, t, x, tr, omega, P, nz, dx):  # pragma: no cover
     raise NotImplementedError("compiled code only")
 
 
-@overload(environment_forces, inline="always")
+@compiled_overload(environment_forces)
 def _environment_forces(flown, t, x, tr, omega, P, nz, dx):
     if not isinstance(flown, FlownType):
         return None
@@ -215,7 +213,7 @@ def sensor_read(flown, x, nz, xm) -> None:  # pragma: no cover
     raise NotImplementedError("compiled code only")
 
 
-@overload(sensor_read, inline="always")
+@compiled_overload(sensor_read)
 def _sensor_read(flown, x, nz, xm):
     if not isinstance(flown, FlownType):
         return None

@@ -38,3 +38,20 @@ def kernel(func=None, *, inline: bool = False, **options):
         opts["inline"] = "always"
     deco = njit(**opts)
     return deco if func is None else deco(func)
+
+
+#: Every stub given a compiled implementation by :func:`compiled_overload`, with its
+#: generator: the lane engine (:mod:`quadtrack.engines.lane_jit`) compiles the same
+#: generators a second way, without re-writing them.
+OVERLOADS: dict = {}
+
+
+def compiled_overload(stub):
+    """``numba.extending.overload(stub, inline="always")``, recorded in :data:`OVERLOADS`
+    (the one way the package gives a Python stub a compile-time implementation)."""
+    from numba.extending import overload
+
+    def deco(generator):
+        OVERLOADS[stub] = generator
+        return overload(stub, inline="always")(generator)
+    return deco

@@ -27,9 +27,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from numba import types
-from numba.extending import NativeValue, models, overload, register_model, typeof_impl, unbox
+from numba.extending import NativeValue, models, register_model, typeof_impl, unbox
 
-from ..jit import kernel
+from ..jit import compiled_overload, kernel
 from ..layout import IXC, NXC
 
 _LAWS: dict[str, Law] = {}
@@ -107,7 +107,7 @@ def _lookup(law) -> Law:
     return _LAWS[law.law_key]
 
 
-@overload(law_output, inline="always")
+@compiled_overload(law_output)
 def _law_output(law, t, y, ty, ref, C, O, u, dx):
     reg = _lookup(law)
     if reg is None:
@@ -122,7 +122,7 @@ def _law_output(law, t, y, ty, ref, C, O, u, dx):
     return impl
 
 
-@overload(law_held, inline="always")
+@compiled_overload(law_held)
 def _law_held(law, t, x_tick, x, ref, u, C, O, dx):
     reg = _lookup(law)
     if reg is None:
@@ -159,7 +159,7 @@ def store_states(dx, d) -> None:  # pragma: no cover
     raise NotImplementedError("compiled code only")
 
 
-@overload(store_states, inline="always")
+@compiled_overload(store_states)
 def _store_states(dx, d):
     # one store per slot, written out: a loop with the tuple indexed at run time would put
     # the tuple in memory, and a lane loop around the law would no longer vectorise

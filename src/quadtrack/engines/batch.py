@@ -69,6 +69,8 @@ from ..model.flown import Flown
 from ..results import SimulationResult
 from ..validation import ConfigError
 from .fixed_step import new_workspace, rk4_loop
+from .lane_jit import LANES
+from .lanes import lane_eligible, lanes_supported, run_lane_groups
 
 METRIC_KEYS = ("rms", "peak", "last_quarter_max", "last_10s_max")
 #: Metric columns of a batch table, in order.
@@ -143,7 +145,8 @@ def pack(scenarios: Sequence) -> dict[str, np.ndarray]:
 
     X0, P, C, O, RP = [], [], [], [], []
     cols: dict[str, list] = {k: [] for k in ("dt", "nsteps", "hold_steps", "log_every",
-                                             "plant_model", "ref_kind", "t_final")}
+                                             "plant_model", "ref_kind", "t_final",
+                                             "settle_tol")}
     limits = []
     for s in scenarios:
         X0.append(s.initial_vector())
@@ -159,6 +162,7 @@ def pack(scenarios: Sequence) -> dict[str, np.ndarray]:
         cols["plant_model"].append(s.plant_code)
         cols["ref_kind"].append(rk)
         cols["t_final"].append(s.duration)
+        cols["settle_tol"].append(s.settle_tol)
         limits.append(s.limits)
     # states of different sizes (motors, turbulence) padded with zeros: a model that is off
     # leaves its zero states untouched, so every run integrates exactly its own state
@@ -166,7 +170,7 @@ def pack(scenarios: Sequence) -> dict[str, np.ndarray]:
            "C": _pad(C, float), "O": _pad(O, np.int64), "RP": _pad(RP, float),
            "limits": np.array(limits, dtype=float).reshape(-1, 5)}
     for k, v in cols.items():
-        out[k] = np.array(v, dtype=float if k in ("dt", "t_final") else np.int64)
+        out[k] = np.array(v, dtype=float if k in ("dt", "t_final", "settle_tol") else np.int64)
     assert out["P"].shape[1] == NP
     return out
 
@@ -194,6 +198,25 @@ def _compile_law(arrs: dict[str, np.ndarray], law) -> None:
     one = {k: v[:1].copy() for k, v in arrs.items()}
     one["nsteps"][:] = 0
     _run_chunk(one, law)
+
+
+#: Values of ``run_batch(engine=...)``.
+ENGINES = ("auto", "lanes", "scalar")
+#: Lane-eligible runs of one law and set of models in a chunk from which ``engine="auto"``
+#: uses the lane engine (a group of L lanes costs ≈ L / 2 scalar runs: benchmarks/README.md).
+LANES_MIN = LANES // 2
+
+
+def _by_engine(engine: str, runs: list, members: list[int]) -> list[tuple[str, list[int]]]:
+    """The chunk indices ``members`` (scenarios ``runs``) split into (engine, indices)."""
+    if engine == "scalar":
+        return [("scalar", members)]
+    ok = [lane_eligible(s) for s in runs]
+    lane = [k for k, e in zip(members, ok, strict=True) if e]
+    rest = [k for k, e in zip(members, ok, strict=True) if not e]
+    if engine == "auto" and len(lane) < LANES_MIN:
+        rest, lane = members, []
+    return [(kind, idx) for kind, idx in (("lanes", lane), ("scalar", rest)) if idx]
 
 
 def _serial_summary(s) -> tuple[int, float, np.ndarray, np.ndarray]:
@@ -353,8 +376,8 @@ def write_csv_rows(fh, tab: np.ndarray, header: bool) -> None:
 
 def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress: bool = False,
               chunk: int = DEFAULT_CHUNK, params: dict[str, np.ndarray] | None = None,
-              force: bool = False, on_chunk: Callable[[BatchResult, int, int], None] | None = None
-              ) -> BatchResult:
+              force: bool = False, on_chunk: Callable[[BatchResult, int, int], None] | None = None,
+              engine: str = "auto") -> BatchResult:
     """Run every scenario (compiled RK4 in parallel; adaptive ones one by one); summaries.
 
     ``scenarios`` only needs ``len`` and indexing: it is packed chunk by chunk
@@ -368,10 +391,16 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
     ``on_chunk(result, lo, hi)``: called after each chunk with the (partial) result and
     the run indices it finished. Ctrl-C between chunks ends the batch early: the result
     has ``complete = False`` and the runs not reached report ``interrupted``.
+    ``engine``: ``"lanes"`` runs every run the lane engine can (:mod:`.lanes`: lockstep
+    groups vectorised across runs; continuous control without random inputs or sensor
+    errors) on it, ``"scalar"`` none, ``"auto"`` (default) those of a chunk's law and models
+    with at least :data:`LANES_MIN` such runs (fewer would mostly fill padding lanes).
     """
     from . import controller_law, run_adaptive, run_rk4
 
     n = len(scenarios)
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if isinstance(chunk, bool) or not isinstance(chunk, int | np.integer) or chunk < 1:
         raise ConfigError(f"chunk must be an integer >= 1, got {chunk!r}")
     reason = np.full(n, STOP_INTERRUPT, dtype=np.int64)
@@ -422,22 +451,32 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
                         key = (law.key, Flown.of(s.plant_array()).key)
                         groups.setdefault(key, []).append(k)
                         laws[key] = law
-                for key, compiled in groups.items():
-                    arrs = pack([batch_runs[k] for k in compiled])
-                    if key not in ready:  # compile first, then restart the bar's clock
-                        if bar is not None:
-                            bar.set_description(f"batch (loading the {key[0]} kernel)")
-                        t_c = time.perf_counter()
-                        _compile_law(arrs, laws[key])
-                        res.compile_time_s += time.perf_counter() - t_c
-                        ready.add(key)
-                        if bar is not None:
-                            bar.set_description("batch")
-                            bar.unpause()
-                    rs, te, ac, st = _run_chunk(arrs, laws[key])
-                    idx = lo + np.array(compiled)
-                    reason[idx], t_end[idx], acc[idx], stats[idx] = rs, te, ac, st
-                    del arrs
+                for key, members in groups.items():
+                    for kind, compiled in _by_engine(engine, [batch_runs[k] for k in members],
+                                                     members):
+                        arrs = pack([batch_runs[k] for k in compiled])
+                        kkey = (*key, kind)
+                        if kkey not in ready:  # compile first, then restart the bar's clock
+                            if bar is not None:
+                                bar.set_description(f"batch (loading the {key[0]} kernel)")
+                            t_c = time.perf_counter()
+                            if kind == "lanes" and not lanes_supported(laws[key], key[1], arrs):
+                                kind = "scalar"
+                                kkey = (*key, kind)
+                            if kkey not in ready:
+                                _compile_law(arrs, laws[key])
+                            res.compile_time_s += time.perf_counter() - t_c
+                            ready.add(kkey)
+                            if bar is not None:
+                                bar.set_description("batch")
+                                bar.unpause()
+                        if kind == "lanes":
+                            rs, te, ac, st = run_lane_groups(arrs, laws[key])
+                        else:
+                            rs, te, ac, st = _run_chunk(arrs, laws[key])
+                        idx = lo + np.array(compiled)
+                        reason[idx], t_end[idx], acc[idx], stats[idx] = rs, te, ac, st
+                        del arrs
                 for k in serial:
                     reason[lo + k], t_end[lo + k], acc[lo + k], stats[lo + k] = \
                         _serial_summary(batch_runs[k])
@@ -464,4 +503,4 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
     return res
 
 
-__all__ = ["METRIC_COLUMNS", "BatchResult", "batch_kernel", "pack", "run_batch"]
+__all__ = ["ENGINES", "METRIC_COLUMNS", "BatchResult", "batch_kernel", "pack", "run_batch"]

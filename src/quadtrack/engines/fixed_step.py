@@ -41,7 +41,6 @@ kernel, exact on the RK4 stage grid; see :func:`quadtrack.engines.compiled_refer
 from __future__ import annotations
 
 import numpy as np
-from numba.extending import overload
 
 from ..analysis import record_sample
 from ..closedloop import (
@@ -53,7 +52,7 @@ from ..closedloop import (
     measurement,
     sensor_read,
 )
-from ..jit import kernel
+from ..jit import compiled_overload, kernel
 from ..layout import (
     LIM_POSITION,
     LIM_SETTLE,
@@ -154,7 +153,7 @@ def sensor_tick(flown, measured, i, hold_steps, x, P, nz, xm, ring, x_tick) -> N
     raise NotImplementedError("compiled code only")
 
 
-@overload(sensor_tick, inline="always")
+@compiled_overload(sensor_tick)
 def _sensor_tick(flown, measured, i, hold_steps, x, P, nz, xm, ring, x_tick):
     if not isinstance(flown, FlownType):
         return None

@@ -11,9 +11,7 @@ adaptive engine between two interval boundaries, see exactly the same samples.
 
 from __future__ import annotations
 
-from numba.extending import overload
-
-from ..jit import kernel
+from ..jit import compiled_overload, kernel
 from ..layout import NNZ, NZ_DRY, NZ_MOT, NZ_SENS, P_MOT, P_SENS, P_STEPS, P_WIND
 from .flown import FlownType, noise_sources  # noqa: F401  (noise_sources: re-exported)
 from .noise import normal
@@ -51,7 +49,7 @@ def noise_refresh(flown, i, force, P, nz) -> None:  # pragma: no cover
     raise NotImplementedError("compiled code only")
 
 
-@overload(noise_refresh, inline="always")
+@compiled_overload(noise_refresh)
 def _noise_refresh(flown, i, force, P, nz):
     if not isinstance(flown, FlownType):
         return None

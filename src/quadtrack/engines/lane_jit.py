@@ -1,0 +1,287 @@
+"""The package's compiled functions, compiled a second way for the lane engine.
+
+The lane engine (:mod:`quadtrack.engines.lanes`) advances L runs in lockstep and wants every
+stage of the closed loop to be one loop over the lanes that the compiler vectorises. Three
+things stop LLVM's vectoriser in the code the scalar engines compile
+(docs/accelerators.md, points 1-6): calls it does not inline, branchy or libm
+elementary functions, and per-run arrays it cannot prove disjoint. This module removes them
+without writing any equation again:
+
+* :func:`lane_variant` re-jits a compiled function from its own Python source with
+  ``inline="always"`` and with every compiled function it reaches (globals, closure cells,
+  the implementations of the package's overloads, :data:`quadtrack.jit.OVERLOADS`) replaced
+  by its lane variant, recursively; ``math.tanh`` becomes :func:`~quadtrack.mathfn.tanh_lanes`
+  (≤ 3 ulp) and :func:`~quadtrack.mathfn.sincos` becomes
+  :func:`~quadtrack.mathfn.sincos_lanes` (equal for |x| < 1e5).
+* :class:`LaneColumnType`: run l's view of a flat struct-of-arrays buffer, element j of lane l
+  at ``(off + j)·L + l`` with L = :data:`LANES` a compile-time constant. It supports what the
+  model and the laws do with their arrays: ``a[j]``, ``a[j] = v``, ``a[i:k]`` (again a
+  column), ``a.shape`` and ``len(a)``. With it every lane's rows are provably disjoint.
+* :func:`lane_kernel`: ``njit`` with numba's internal ``noalias`` flag (array arguments do not
+  alias each other), registered here as a jit option; without it (another numba) the engine
+  computes the same numbers, only slower.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import operator
+import types
+
+from numba import njit
+from numba import types as nbtypes
+from numba.core import cgutils
+from numba.core.registry import CPUDispatcher
+from numba.extending import (
+    NativeValue,
+    intrinsic,
+    models,
+    overload,
+    overload_attribute,
+    register_model,
+    typeof_impl,
+    unbox,
+)
+
+from .. import mathfn
+from ..jit import FASTMATH, OVERLOADS
+
+#: Lanes per group: runs advancing in lockstep (8 AVX-512 or 2 × 4 AVX2 doubles per
+#: instruction, unrolled; measured in benchmarks/lane_engine.py).
+LANES = 32
+
+_OPTS = {"fastmath": set(FASTMATH), "error_model": "numpy"}
+
+try:  # numba's Flags.noalias as a jit option (not public: see the module docstring)
+    from numba.core.cpu import CPUTargetOptions
+    from numba.core.options import TargetOptions
+
+    if not hasattr(CPUTargetOptions, "noalias"):
+        CPUTargetOptions.noalias = TargetOptions.Mapping("noalias")
+    NOALIAS = True
+except (ImportError, AttributeError):  # pragma: no cover - another numba
+    NOALIAS = False
+
+
+def lane_kernel(func=None, **options):
+    """``njit(cache=True, _nrt=False)`` with the project's math flags and array arguments
+    declared not to alias (where numba allows it)."""
+    opts = {"cache": True, "_nrt": False, **_OPTS, **options}
+    if NOALIAS:
+        opts["noalias"] = True
+    deco = njit(**opts)
+    return deco if func is None else deco(func)
+
+
+# --- run l's column of a flat struct-of-arrays buffer -------------------------------------
+class LaneRows:
+    """A buffer's row count as a compile-time constant (its numba type carries ``n``): with
+    it, loops over a column's rows (``range(IXC, x.shape[0])``) have a constant trip
+    count, LLVM unrolls them, and the loop over the lanes around them vectorises (LLVM
+    vectorises innermost loops only)."""
+
+    def __init__(self, n: int) -> None:
+        self.n = int(n)
+
+
+class LaneRowsType(nbtypes.Type):
+    def __init__(self, n: int) -> None:
+        self.n = n
+        super().__init__(name=f"LaneRows({n})")
+
+
+@typeof_impl.register(LaneRows)
+def _typeof_rows(val: LaneRows, c) -> LaneRowsType:
+    return LaneRowsType(val.n)
+
+
+register_model(LaneRowsType)(models.OpaqueModel)
+
+
+@unbox(LaneRowsType)
+def _unbox_rows(typ, obj, c):
+    return NativeValue(c.context.get_dummy_value())
+
+
+class LaneColumnType(nbtypes.Type):
+    """numba type of (array, lane, offset, stop): element j is ``arr[(off + j)·L + lane]``
+    for 0 <= j < stop − off (the index is not checked, negative indices are not supported)."""
+
+    def __init__(self, arr: nbtypes.Array) -> None:
+        self.arr = arr
+        super().__init__(name=f"LaneColumn({arr})")
+
+
+@register_model(LaneColumnType)
+class _LaneColumnModel(models.StructModel):
+    def __init__(self, dmm, fe_type):
+        super().__init__(dmm, fe_type, [("arr", fe_type.arr), ("col", nbtypes.intp),
+                                        ("off", nbtypes.intp), ("stop", nbtypes.intp)])
+
+
+@intrinsic
+def _make_column(typingctx, arr, col, off, stop):
+    if not (isinstance(arr, nbtypes.Array) and arr.ndim == 1):
+        return None
+    sig = LaneColumnType(arr)(arr, col, off, stop)
+
+    def codegen(context, builder, signature, args):
+        st = cgutils.create_struct_proxy(signature.return_type)(context, builder)
+        st.arr = args[0]
+        for name, k in (("col", 1), ("off", 2), ("stop", 3)):
+            setattr(st, name, context.cast(builder, args[k], signature.args[k], nbtypes.intp))
+        return st._getvalue()
+    return sig, codegen
+
+
+def _field(name: str):
+    @intrinsic
+    def get(typingctx, lc):
+        if not isinstance(lc, LaneColumnType):
+            return None
+        ret = lc.arr if name == "arr" else nbtypes.intp
+
+        def codegen(context, builder, signature, args):
+            st = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
+            return getattr(st, name)
+        return ret(lc), codegen
+    return get
+
+
+_arr, _col, _off, _stop = _field("arr"), _field("col"), _field("off"), _field("stop")
+
+
+def lane_column(arr, col, rows=None):  # pragma: no cover - compiled only
+    """Lane ``col``'s column of the flat struct-of-arrays buffer ``arr`` (length n·L);
+    ``rows`` a :class:`LaneRows` to make n a compile-time constant."""
+    raise NotImplementedError("compiled code only")
+
+
+@overload(lane_column, inline="always")
+def _lane_column(arr, col, rows=None):
+    if isinstance(rows, LaneRowsType):
+        n = rows.n
+
+        def impl(arr, col, rows=None):
+            return _make_column(arr, col, 0, n)
+    else:
+        def impl(arr, col, rows=None):
+            return _make_column(arr, col, 0, arr.shape[0] // LANES)
+    return impl
+
+
+@overload(operator.getitem)
+def _getitem(lc, j):
+    if not isinstance(lc, LaneColumnType):
+        return None
+    if isinstance(j, nbtypes.SliceType):
+        def impl(lc, j):  # a[i:k] with 0 <= i (numba fills an omitted start with 0)
+            off = _off(lc) + j.start
+            return _make_column(_arr(lc), _col(lc), off, min(_off(lc) + j.stop, _stop(lc)))
+        return impl
+    if isinstance(j, nbtypes.Integer):
+        def impl(lc, j):
+            return _arr(lc)[(_off(lc) + j) * LANES + _col(lc)]
+        return impl
+    return None
+
+
+@overload(operator.setitem)
+def _setitem(lc, j, v):
+    if isinstance(lc, LaneColumnType) and isinstance(j, nbtypes.Integer):
+        def impl(lc, j, v):
+            _arr(lc)[(_off(lc) + j) * LANES + _col(lc)] = v
+        return impl
+    return None
+
+
+@overload_attribute(LaneColumnType, "shape")
+def _shape(lc):
+    def impl(lc):
+        return (_stop(lc) - _off(lc),)
+    return impl
+
+
+@overload(len)
+def _len(lc):
+    if isinstance(lc, LaneColumnType):
+        def impl(lc):
+            return _stop(lc) - _off(lc)
+        return impl
+    return None
+
+
+# --- the same source, compiled inline and branch-free ---------------------------------------
+_MATH = types.ModuleType("math_lanes")  # ``math`` as the lane variants see it
+_MATH.__dict__.update({k: getattr(math, k) for k in dir(math) if not k.startswith("_")})
+_MATH.tanh = njit(inline="always", **_OPTS)(mathfn.tanh_lanes.py_func)
+_SWAP: dict[int, object] = {id(math): _MATH}
+_VARIANTS: dict[int, object] = {}
+
+
+def _code_names(code: types.CodeType) -> set[str]:
+    names = set(code.co_names)
+    for c in code.co_consts:
+        if isinstance(c, types.CodeType):
+            names |= _code_names(c)
+    return names
+
+
+def _swapped(v):
+    if id(v) in _SWAP:
+        return _SWAP[id(v)]
+    if isinstance(v, CPUDispatcher):
+        return lane_variant(v)
+    try:
+        if v in OVERLOADS:
+            return _lane_stub(v)
+    except TypeError:  # unhashable
+        pass
+    return v
+
+
+def _rewritten(fn: types.FunctionType) -> types.FunctionType:
+    """``fn`` with every global and closure cell it uses swapped for its lane variant."""
+    g = fn.__globals__
+    names = [n for n in _code_names(fn.__code__) if n in g]
+    new_g = dict(g)
+    for n in names:
+        new_g[n] = _swapped(g[n])
+    closure = None
+    if fn.__closure__:
+        closure = tuple(types.CellType(_swapped(c.cell_contents)) for c in fn.__closure__)
+    out = types.FunctionType(fn.__code__, new_g, fn.__name__, fn.__defaults__, closure)
+    out.__qualname__ = fn.__qualname__
+    out.__module__ = fn.__module__
+    return out
+
+
+def lane_variant(f):
+    """The lane variant of the compiled function ``f`` (made once; see the module docstring)."""
+    key = id(f)
+    if key not in _VARIANTS:
+        _VARIANTS[key] = None  # a recursion guard
+        _VARIANTS[key] = njit(inline="always", **_OPTS)(_rewritten(f.py_func))
+    return _VARIANTS[key]
+
+
+def _lane_stub(stub):
+    """A stub with the generator of ``stub``'s overload whose implementations are rewritten."""
+    key = id(stub)
+    if key not in _VARIANTS:
+        gen = OVERLOADS[stub]
+        new = types.FunctionType(stub.__code__, stub.__globals__, stub.__name__ + "_lanes",
+                                 stub.__defaults__, stub.__closure__)
+
+        @functools.wraps(gen)
+        def gen_lanes(*args, **kwargs):
+            impl = gen(*args, **kwargs)
+            return None if impl is None else _rewritten(impl)
+
+        overload(new, inline="always")(gen_lanes)
+        _VARIANTS[key] = new
+    return _VARIANTS[key]
+
+
+_SWAP[id(mathfn.sincos)] = lane_variant(mathfn.sincos_lanes)

@@ -1,0 +1,289 @@
+"""Lane engine: batches of runs advancing in lockstep, vectorised across runs.
+
+A group of L = :data:`~quadtrack.engines.lane_jit.LANES` runs that fly the same law, options,
+optional models, plant form, reference and time grid (they may differ in initial state,
+true vehicle and belief/gains: P and C are per lane) advances step by step together. Each
+RK4 stage is one loop over the lanes calling the closed loop
+(:func:`quadtrack.closedloop.loop_eval`, the one copy every engine calls, compiled a
+second way by :mod:`~quadtrack.engines.lane_jit`: inlined, branch-free, on struct-of-arrays
+columns), which LLVM vectorises across lanes. The bookkeeping of
+:func:`quadtrack.engines.fixed_step.rk4_loop` (the domain and command checks, the logging
+instants, the metrics accumulators of :mod:`quadtrack.analysis`) runs per lane after each
+step, the same code as there; a lane whose run has stopped is masked (it keeps its state,
+status and metrics and stops being accepted) and the group ends when its last run does.
+
+Differences from the scalar engine are round-off: tanh within 3 ulp of libm, the
+compiler's FMA contraction in vector form (measured ≤ 1e-13 relative on the metrics, tests
+in tests/test_lanes.py). What it runs: continuous control (no zero-order hold) without
+random inputs or sensor errors, on the compiled RK4 engine; :func:`lane_eligible` says so
+for one scenario, and :func:`quadtrack.engines.run_batch` sends the rest to the scalar
+batch kernel.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+
+import numpy as np
+from numba import prange
+
+from ..analysis import NACC, NSTAT, new_stats, record_sample
+from ..closedloop import MODE_FRESH, command_check, domain_check, loop_eval
+from ..jit import kernel
+from ..layout import (
+    STOP_COMMAND_NONFINITE,
+    STOP_NONE,
+    STOP_STATE_NONFINITE,
+    V_REVERSIBLE,
+    V_WMAX,
+    V_WMIN,
+)
+from ..model.flown import Flown
+from ..references import reference_eval_call
+from .lane_jit import LANES, LaneRows, lane_column, lane_kernel, lane_variant
+
+L = LANES
+_loop_eval = lane_variant(loop_eval)
+_domain_check = lane_variant(domain_check)
+_command_check = lane_variant(command_check)
+
+
+@lane_kernel
+def lane_stage(t, Xs, Kd, U, W, A, ref, Pl, Cl, O, nz, plant_model, rows, law, flown) -> None:
+    """Kd = ẋ(t, Xs) for every lane (one RK4 stage; fills the lanes' command U, rotor speeds
+    W and produced wrench A). Flat struct-of-arrays: row j of lane l at j·L + l; ``rows``
+    the state's length as a compile-time constant (:class:`~.lane_jit.LaneRows`)."""
+    for l in range(L):
+        x = lane_column(Xs, l, rows)
+        _loop_eval(MODE_FRESH, t, x, x, False, x, ref, plant_model, lane_column(Pl, l),
+                   lane_column(Cl, l), O, nz, lane_column(U, l), lane_column(W, l),
+                   lane_column(A, l), lane_column(Kd, l, rows), law, flown)
+
+
+@lane_kernel
+def _axpy(X, K, a, out) -> None:
+    for i in range(X.shape[0]):
+        out[i] = X[i] + a * K[i]
+
+
+@lane_kernel
+def _rk4_sum(X, K0, K1, K2, K3, h, out) -> None:
+    for i in range(X.shape[0]):  # as fixed_step.rk4_step writes it
+        out[i] = X[i] + h / 6.0 * (K0[i] + 2.0 * K1[i] + 2.0 * K2[i] + K3[i])
+
+
+@lane_kernel
+def _accept(X, Xn, active) -> None:
+    """X = Xn in the lanes still running (a stopped run keeps its last state)."""
+    n = X.shape[0] // L
+    for j in range(n):
+        for l in range(L):
+            X[j * L + l] = Xn[j * L + l] if active[l] > 0.5 else X[j * L + l]
+
+
+@kernel(_nrt=False)
+def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, limits, t_final,
+              settle_tol, wlo, whi, Wk, acc, S, reason, t_end, active, rows, law, flown) -> None:
+    """One group's runs from t = 0 to the end (step ``nsteps``) in lockstep.
+
+    X (n·L) the lanes' initial states, flat; Pl, Cl the lanes' P and C, flat; O, RP, the
+    reference, the time grid, law and models the group's; limits (L, 5), t_final,
+    settle_tol, wlo, whi (L,) per lane; Wk the workspace (:func:`workspace_size`). Writes
+    reason, t_end (L,), acc (L, 4, NACC) and S (L, NSTAT) (initialised by the caller), and
+    ``active`` (L,): 1 for a lane to run, 0 for a padding lane (its outputs are untouched).
+    """
+    nL = X.shape[0]
+    n = nL // L
+    Xn, Xs = Wk[0:nL], Wk[nL:2 * nL]
+    K0, K1, K2, K3 = Wk[2 * nL:3 * nL], Wk[3 * nL:4 * nL], Wk[4 * nL:5 * nL], Wk[5 * nL:6 * nL]
+    o = 6 * nL
+    U, W, A = Wk[o:o + 4 * L], Wk[o + 4 * L:o + 8 * L], Wk[o + 8 * L:o + 12 * L]
+    U2, W2, A2 = Wk[o + 12 * L:o + 16 * L], Wk[o + 16 * L:o + 20 * L], Wk[o + 20 * L:o + 24 * L]
+    o += 24 * L
+    xl, ul, wl = Wk[o:o + n], Wk[o + n:o + n + 4], Wk[o + n + 4:o + n + 8]
+    nz = Wk[o + n + 8:o + n + 8 + 64]  # no random inputs in a lane group: zeros
+    o += n + 8 + 64
+    ref = Wk[o:o + 20].reshape((4, 5))
+    ref_h = Wk[o + 20:o + 40].reshape((4, 5))
+    ref_n = Wk[o + 40:o + 60].reshape((4, 5))
+    reference_eval_call(ref_kind, RP, 0.0, ref)
+    left = 0
+    for l in range(L):
+        if active[l] > 0.5:
+            lim = (limits[l, 0], limits[l, 1], limits[l, 2], limits[l, 3], limits[l, 4])
+            reason[l] = _domain_check(lane_column(X, l, rows), ref, lim)
+            left += 1
+    h = dt
+    i = 0
+    while left > 0:
+        t = i * dt
+        t_next = (i + 1) * dt
+        reference_eval_call(ref_kind, RP, t, ref)
+        lane_stage(t, X, K0, U, W, A, ref, Pl, Cl, O, nz, plant_model, rows, law, flown)
+        _axpy(X, K0, 0.5 * h, Xs)
+        reference_eval_call(ref_kind, RP, t + 0.5 * h, ref_h)
+        lane_stage(t + 0.5 * h, Xs, K1, U2, W2, A2, ref_h, Pl, Cl, O, nz, plant_model, rows,
+                   law, flown)
+        _axpy(X, K1, 0.5 * h, Xs)
+        lane_stage(t + 0.5 * h, Xs, K2, U2, W2, A2, ref_h, Pl, Cl, O, nz, plant_model, rows,
+                   law, flown)
+        _axpy(X, K2, h, Xs)
+        reference_eval_call(ref_kind, RP, t_next, ref_n)
+        lane_stage(t_next, Xs, K3, U2, W2, A2, ref_n, Pl, Cl, O, nz, plant_model, rows, law, flown)
+        _rk4_sum(X, K0, K1, K2, K3, h, Xn)
+        # the bookkeeping of fixed_step.rk4_loop, lane by lane
+        for l in range(L):
+            if active[l] < 0.5:
+                continue
+            lim = (limits[l, 0], limits[l, 1], limits[l, 2], limits[l, 3], limits[l, 4])
+            final = reason[l] != STOP_NONE or i == nsteps
+            cmd = _command_check(lane_column(U, l))
+            st = STOP_NONE
+            if not final:
+                st = cmd
+                if st == STOP_NONE:
+                    st = _domain_check(lane_column(Xn, l, rows), ref_n, lim)
+            stop_here = st == STOP_STATE_NONFINITE or st == STOP_COMMAND_NONFINITE
+            if final or i % log_every == 0 or stop_here:
+                for j in range(n):
+                    xl[j] = X[j * L + l]
+                for j in range(4):
+                    ul[j] = A[j * L + l]
+                    wl[j] = W[j * L + l]
+                record_sample(acc[l], S[l], t, xl, ref, ul, wl, t_final[l], settle_tol[l],
+                              wlo[l], whi[l])
+            if final or stop_here:
+                if final:
+                    if reason[l] == STOP_NONE and cmd != STOP_NONE:
+                        reason[l] = cmd
+                else:
+                    reason[l] = st
+                t_end[l] = t
+                active[l] = 0.0
+                left -= 1
+                continue
+            reason[l] = st
+        _accept(X, Xn, active)
+        i += 1
+
+
+def workspace_size(n: int) -> int:
+    """Doubles of a group's workspace for a state of n entries (see :func:`lane_loop`)."""
+    return 6 * n * L + 24 * L + n + 8 + 64 + 60
+
+
+@kernel(parallel=True)
+def lanes_kernel(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, limits,
+                 t_final, settle_tol, wlo, whi, Wk, acc, S, reason, t_end, active, rows, law,
+                 flown) -> None:
+    """The groups of a batch in parallel (``prange`` over groups). Per group g (rows of the
+    inputs): X[g], Pl[g], Cl[g], limits[g] … as in :func:`lane_loop`; every group shares
+    law and models, and each its own O, reference and time grid (rows of O, RP …)."""
+    for g in prange(X.shape[0]):
+        lane_loop(X[g], nsteps[g], dt[g], log_every[g], plant_model[g], Pl[g], Cl[g], O[g],
+                  ref_kind[g], RP[g], limits[g], t_final[g], settle_tol[g], wlo[g], whi[g],
+                  Wk[g], acc[g], S[g], reason[g], t_end[g], active[g], rows, law, flown)
+
+
+def lane_eligible(s) -> bool:
+    """True if the lane engine runs scenario ``s``: the compiled RK4 engine, continuous
+    control, no random inputs, no sensor errors, a compiled law."""
+    if s.engine != "rk4" or s.hold_steps != 0 or getattr(s.controller, "calls_python", False):
+        return False
+    fl = Flown.of(s.plant_array())
+    return not (fl.sensors or fl.noise)
+
+
+def group_key(arrs: dict[str, np.ndarray], k: int) -> tuple:
+    """What the runs of one lane group share (law and models are grouped by the caller)."""
+    return (int(arrs["nsteps"][k]), float(arrs["dt"][k]), int(arrs["log_every"][k]),
+            int(arrs["plant_model"][k]), int(arrs["ref_kind"][k]), arrs["O"][k].tobytes(),
+            arrs["RP"][k].tobytes())
+
+
+def _flat(rows: np.ndarray) -> np.ndarray:
+    """(L, m) rows of L lanes → the flat struct-of-arrays column buffer (m·L,)."""
+    return np.ascontiguousarray(rows.T).ravel()
+
+
+def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
+    """(reason, t_end, acc, stats) of the packed runs (:func:`quadtrack.engines.batch.pack`)
+    of one law and one set of models, every run :func:`lane_eligible`: grouped by
+    :func:`group_key`, padded to whole groups (the padding lanes copy a run and are not
+    reported), all groups in parallel."""
+    N, n = arrs["X0"].shape
+    groups: dict[tuple, list[int]] = {}
+    for k in range(N):
+        groups.setdefault(group_key(arrs, k), []).append(k)
+    lanes = []  # (group member indices, padded to L)
+    for members in groups.values():
+        for a in range(0, len(members), L):
+            lanes.append(members[a:a + L])
+    G = len(lanes)
+    X = np.empty((G, n * L))
+    Pl = np.empty((G, arrs["P"].shape[1] * L))
+    Cl = np.empty((G, arrs["C"].shape[1] * L))
+    limits = np.empty((G, L, 5))
+    t_final, settle_tol = np.empty((G, L)), np.empty((G, L))
+    wlo, whi, active = np.empty((G, L)), np.empty((G, L)), np.zeros((G, L))
+    first = np.array([m[0] for m in lanes])
+    for g, m in enumerate(lanes):
+        idx = np.array(m + [m[0]] * (L - len(m)))
+        X[g] = _flat(arrs["X0"][idx])
+        Pl[g] = _flat(arrs["P"][idx])
+        Cl[g] = _flat(arrs["C"][idx])
+        limits[g] = arrs["limits"][idx]
+        t_final[g] = arrs["t_final"][idx]
+        settle_tol[g] = arrs["settle_tol"][idx]
+        P = arrs["P"][idx]
+        rev = P[:, V_REVERSIBLE] > 0.5
+        wlo[g] = np.where(rev, -P[:, V_WMAX], P[:, V_WMIN])
+        whi[g] = P[:, V_WMAX]
+        active[g, :len(m)] = 1.0
+    acc = np.zeros((G, L, 4, NACC))
+    S = np.tile(new_stats(), (G, L, 1))
+    reason = np.zeros((G, L), dtype=np.int64)
+    t_end = np.zeros((G, L))
+    Wk = np.zeros((G, workspace_size(n)))
+    lanes_kernel(X, arrs["nsteps"][first], arrs["dt"][first], arrs["log_every"][first],
+                 arrs["plant_model"][first], Pl, Cl, arrs["O"][first], arrs["ref_kind"][first],
+                 arrs["RP"][first], limits, t_final, settle_tol, wlo, whi, Wk, acc, S, reason,
+                 t_end, active, LaneRows(n), law, Flown.union(arrs["P"]))
+    out_reason = np.empty(N, dtype=np.int64)
+    out_t = np.empty(N)
+    out_acc = np.empty((N, 4, NACC))
+    out_S = np.empty((N, NSTAT))
+    for g, m in enumerate(lanes):
+        k = len(m)
+        out_reason[m], out_t[m] = reason[g, :k], t_end[g, :k]
+        out_acc[m], out_S[m] = acc[g, :k], S[g, :k]
+    return out_reason, out_t, out_acc, out_S
+
+
+_UNSUPPORTED: set[tuple[str, str]] = set()
+
+
+def lanes_supported(law, flown_key: str, arrs: dict[str, np.ndarray]) -> bool:
+    """Compile (or load) the lane kernel for ``law`` and these models with a zero-step group;
+    False (with a warning, once) if the law cannot be compiled for lanes (the scalar batch
+    kernel then runs it: same numbers, slower)."""
+    key = (law.key, flown_key)
+    if key in _UNSUPPORTED:
+        return False
+    one = {k: v[:1].copy() for k, v in arrs.items()}
+    one["nsteps"][:] = 0
+    try:
+        run_lane_groups(one, law)
+    except Exception as exc:  # a numba typing or lowering error: the law's code
+        from numba.core.errors import NumbaError
+
+        if not isinstance(exc, NumbaError):
+            raise
+        _UNSUPPORTED.add(key)
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        warnings.warn(f"law {law.key!r}: not compiled for the lane engine ({first}); its "
+                      "runs use the scalar batch kernel", RuntimeWarning, stacklevel=3)
+        print(f"quadtrack: law {law.key!r} runs on the scalar batch kernel", file=sys.stderr)
+        return False
+    return True

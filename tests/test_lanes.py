@@ -1,0 +1,123 @@
+"""The lane engine (engines/lanes.py) against the scalar batch kernel, run by run.
+
+A mixed batch (laws, options, references, optional models, runs stopping at the tilt
+limit, diverging or leaving the domain mid-batch; groups of N not a multiple of L and
+N < L) gives every run the same status, end time and metrics on both engines: the
+continuous metrics within 1e-12 relative (the lane engine's tanh is within 3 ulp of
+libm's and the compiler contracts multiply-adds in vector form; measured ≤ 4e-13), the
+event metrics (settling time, rotor-saturation time) equal, or one logging interval apart
+for at most one run (a sample on the threshold to round-off).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import quadtrack as qt
+from laws_for_tests import PD_GAINS, pd_law
+from quadtrack.analysis import NACC
+from quadtrack.config import load_scenario
+from quadtrack.controllers import CascadedPIDController, GeometricController
+from quadtrack.engines import run_batch
+from quadtrack.engines.batch import METRIC_COLUMNS
+from quadtrack.engines.lane_jit import LANES
+from quadtrack.engines.lanes import lane_eligible
+from quadtrack.simulation import InitialState
+from quadtrack.validation import ConfigError
+
+EVENTS = ("settling_time", "rotor_saturation_time")
+
+
+def _jitter(base, n: int, seed: int, dpos: float = 1.5, deul: float = 0.15,
+            duration: float = 8.0) -> list:
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        b = base.initial
+        out.append(base.with_(duration=duration, initial=InitialState(
+            position=tuple(np.add(b.position, rng.uniform(-dpos, dpos, 3))),
+            euler=tuple(np.add(b.euler, rng.uniform(-deul, deul, 3))))))
+    return out
+
+
+def _mixed() -> list:
+    paper = load_scenario("paper")
+    rigid = load_scenario("rigid")
+    runs = _jitter(paper, LANES + 7, 1)  # a full group and a part group
+    # a run that stops mid-batch: the recommended options on the eq-9 plant leave the
+    # speed bound at 1.9 s (docs/disturbance-rejection.md); the PD law's runs below stop
+    # at the tilt limit
+    runs += [paper.with_(duration=8.0, controller=qt.PaperController.robust())]
+    runs += _jitter(rigid.with_(controller=qt.PaperController.robust()), 5, 2)
+    runs += _jitter(load_scenario("circle_rigid"), 4, 3)
+    motors = load_scenario("conditions/motor_lag")
+    runs += _jitter(motors, 3, 4)
+    runs += _jitter(load_scenario("conditions/drag"), 3, 5)
+    runs += _jitter(rigid.with_(controller=GeometricController()), 6, 6)
+    runs += _jitter(rigid.with_(controller=CascadedPIDController()), 6, 7)
+    runs += _jitter(rigid.with_(controller=qt.CompiledController(
+        pd_law, n_states=1, params=PD_GAINS)), 4, 8)
+    return runs
+
+
+@pytest.fixture(scope="module")
+def both():
+    runs = _mixed()
+    return runs, run_batch(runs, engine="lanes"), run_batch(runs, engine="scalar")
+
+
+def test_every_run_is_lane_eligible(both):
+    runs, _, _ = both
+    assert all(lane_eligible(s) for s in runs)
+
+
+def test_lanes_equal_scalar_run_by_run(both):
+    runs, lane, scal = both
+    assert list(lane.status_names()) == list(scal.status_names())
+    assert np.array_equal(lane.reason, scal.reason)
+    assert np.array_equal(lane.t_end, scal.t_end)
+    # the batch exercises stops mid-run, not only completed runs
+    assert {"diverged", "tilt_limit"} <= set(scal.outcomes())
+    a, b = lane.metrics_array(), scal.metrics_array()
+    ev = [METRIC_COLUMNS.index(c) for c in EVENTS]
+    cont = [j for j in range(len(METRIC_COLUMNS)) if j not in ev]
+    both_nan = np.isnan(a) & np.isnan(b)
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    # relative to the metric, or to 0.01 (m, rad, N, N m) below that: a 1e-6 m error of a
+    # position of order 1 m carries that position's round-off, ≈ 1e-16 m
+    scale = np.maximum(np.abs(b[:, cont]), 1e-2)
+    rel = np.where(both_nan[:, cont], 0.0, np.abs(a[:, cont] - b[:, cont]) / scale)
+    assert rel.max() < 1e-12, METRIC_COLUMNS[cont[int(np.argmax(rel.max(axis=0)))]]
+    dt_log = np.array([s.dt * s.log_every for s in runs])
+    for j in ev:
+        d = np.where(both_nan[:, j], 0.0, np.abs(a[:, j] - b[:, j]))
+        assert np.all((d < 1e-12) | (np.abs(d - dt_log) < 1e-9)), METRIC_COLUMNS[j]
+        assert np.count_nonzero(d > 1e-12) <= 1
+    assert np.abs(lane.acc[:, :, 4] - scal.acc[:, :, 4]).max() == 0  # samples logged
+    assert lane.acc.shape[2] == NACC
+
+
+def test_lanes_fewer_runs_than_lanes_and_auto():
+    runs = _jitter(load_scenario("paper"), 3, 9, duration=4.0)
+    lane = run_batch(runs, engine="lanes")
+    auto = run_batch(runs)  # too few for lanes: the scalar kernel
+    m1, m2 = lane.metrics_array(), auto.metrics_array()
+    assert list(lane.status_names()) == list(auto.status_names())
+    np.testing.assert_allclose(m1, m2, rtol=1e-12, atol=1e-15)
+
+
+def test_engine_is_checked():
+    with pytest.raises(ConfigError, match="engine must be one of auto, lanes, scalar"):
+        run_batch([load_scenario("paper")], engine="gpu")
+
+
+def test_ineligible_runs_go_to_the_scalar_kernel():
+    base = load_scenario("paper").with_(duration=2.0)
+    noisy = load_scenario("conditions/sensor_noise").with_(duration=2.0)
+    held = load_scenario("conditions/control_100hz").with_(duration=2.0)
+    assert lane_eligible(base) and not lane_eligible(noisy) and not lane_eligible(held)
+    runs = [base, noisy, held]
+    a, b = run_batch(runs, engine="lanes"), run_batch(runs, engine="scalar")
+    np.testing.assert_array_equal(a.metrics_array()[1:], b.metrics_array()[1:])
+    np.testing.assert_allclose(a.metrics_array()[0], b.metrics_array()[0], rtol=1e-12)
