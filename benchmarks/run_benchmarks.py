@@ -100,10 +100,12 @@ elif len(sys.argv) > 3 and sys.argv[3] in ("geometric", "pid"):  # the baselines
     import quadtrack as qt
     law = qt.GeometricController() if sys.argv[3] == "geometric" else qt.CascadedPIDController()
     base = base.with_(controller=law)
-run_batch(Varied(base.with_(duration=0.05), 4, 0))  # warm-up (load compiled code)
+engine = sys.argv[4] if len(sys.argv) > 4 else "auto"
+warm = "scalar" if engine == "scalar" else "lanes"
+run_batch(Varied(base.with_(duration=0.05), 4, 0), engine=warm)  # load the compiled code
 rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
-res = run_batch(Varied(base, n, 1), chunk=256)
+res = run_batch(Varied(base, n, 1), chunk=256, engine=engine)
 wall = time.perf_counter() - t0
 rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 print(json.dumps({"n": n, "wall_s": wall, "runs_per_s": n / wall,
@@ -240,14 +242,15 @@ def bench_compile() -> dict:
 
 
 def bench_batch(sizes: Sequence[int], repeats: int, kind: str = "ideal",
-                scenario: Path | None = None) -> list[dict]:
+                scenario: Path | None = None, engine: str = "auto") -> list[dict]:
     """Each N in fresh subprocesses: ``repeats`` times for N ≤ 2,000, once above
     (the VM's speed varies with its host: the best and the median are reported);
     ``kind`` "models": every model on, each run its own seed; "geometric", "pid": that
-    law flies ``scenario`` (default: the paper's experiment) instead of its own."""
+    law flies ``scenario`` (default: the paper's experiment) instead of its own;
+    ``engine`` as ``run_batch``'s (auto: the lane engine for these batches)."""
     out = []
     for n in sizes:
-        runs = [_py(_BATCH, str(scenario or PAPER), str(n), kind)
+        runs = [_py(_BATCH, str(scenario or PAPER), str(n), kind, engine)
                 for _ in range(repeats if n <= 2000 else 1)]
         rates = [r["runs_per_s"] for r in runs]
         best = max(runs, key=lambda r: r["runs_per_s"])
@@ -280,7 +283,8 @@ def _fmt(results: dict) -> str:
                      f"({1e3 * m['models']['best_s']:.1f} best) vs ideal "
                      f"{1e3 * m['ideal']['median_s']:.1f} ms ({1e3 * m['ideal']['best_s']:.1f}):"
                      f" {m['ratio_median']:.2f}x median, {m['ratio_best']:.2f}x best")
-    for key, label in (("batch", "batch"), ("batch_models", "batch, models + seeds"),
+    for key, label in (("batch", "batch (lane engine)"), ("batch_scalar", "batch, scalar kernel"),
+                       ("batch_models", "batch, models + seeds"),
                        ("batch_geometric", "batch, geometric (rigid.toml)"),
                        ("batch_pid", "batch, PID (rigid.toml)")):
         for b in results.get(key, []):
@@ -324,6 +328,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         results["compile"] = bench_compile()
     results["models"] = bench_models(max(1, args.rounds // 2), args.repeats)
     results["batch"] = bench_batch(args.batch_sizes, args.batch_repeats)
+    results["batch_scalar"] = bench_batch(args.batch_sizes[:1], args.batch_repeats,
+                                          engine="scalar")
     results["batch_models"] = bench_batch([1000], args.batch_repeats, "models")
     for law in ("geometric", "pid"):  # issue 14: the baselines' batches, measured likewise
         results[f"batch_{law}"] = bench_batch(args.batch_sizes, args.batch_repeats, law, RIGID)

@@ -121,3 +121,17 @@ def test_ineligible_runs_go_to_the_scalar_kernel():
     a, b = run_batch(runs, engine="lanes"), run_batch(runs, engine="scalar")
     np.testing.assert_array_equal(a.metrics_array()[1:], b.metrics_array()[1:])
     np.testing.assert_allclose(a.metrics_array()[0], b.metrics_array()[0], rtol=1e-12)
+
+
+def test_cli_engine_choices_are_the_batch_engines(tmp_path, capsys):
+    from quadtrack.cli.batch import BATCH_ENGINES
+    from quadtrack.cli.main import main
+    from quadtrack.engines.batch import ENGINES
+
+    assert BATCH_ENGINES == ENGINES
+    with pytest.raises(SystemExit) as exc:
+        main(["batch", "paper", "--samples", "2", "--out", str(tmp_path / "o"),
+              "--engine", "gpu"])
+    assert exc.value.code == 2
+    assert "invalid choice: 'gpu' (choose from 'auto', 'lanes', 'scalar')" in \
+        capsys.readouterr().err

@@ -55,6 +55,9 @@ from ..config import (
 from ..layout import STATUS_INTERRUPTED
 from ..validation import ConfigError
 
+#: ``--engine`` values: engines.batch.ENGINES (not imported here: ``--help`` stays fast)
+BATCH_ENGINES = ("auto", "lanes", "scalar")
+
 DIST_FORMS = "normal(mu,sd), uniform(a,b), choice(a,b,...) or a constant (number, true/false, word)"
 FIELD_FORMS = ("a dotted path into the scenario tables with an optional list index, e.g. "
                "initial.position[0], vehicle.mass, belief.mass, controller.gains.kp, "
@@ -322,7 +325,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
             res = run_batch(scen, keep_series=range(spec["keep"]),
                             progress=not args.no_progress, chunk=args.chunk,
                             params={f: np.asarray(v) for f, v in values.items()},
-                            force=True, on_chunk=on_chunk)
+                            force=True, on_chunk=on_chunk, engine=args.engine)
     wall = time.perf_counter() - t0
     if res.complete:
         os.replace(partial, runs_csv)
@@ -375,6 +378,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--chunk", type=int, default=256,
                    help="runs per parallel chunk (progress updates between chunks)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--engine", choices=BATCH_ENGINES, default="auto",
+                   help="lanes: runs in lockstep groups vectorised across runs (continuous "
+                   "control without random inputs or sensor errors; the rest on the scalar "
+                   "kernel); scalar: one run per thread; auto (default): lanes where a chunk "
+                   "has enough such runs")
     p.add_argument("--force", action="store_true",
                    help="run even runs beyond the work budget (very long or very fine runs)")
     p.set_defaults(func=cmd_batch)

@@ -74,6 +74,17 @@ def _rk4_sum(X, K0, K1, K2, K3, h, out) -> None:
 
 
 @lane_kernel
+def lane_status(Xn, U, ref, LIMS, st_dom, st_cmd, rows) -> None:
+    """Every lane's domain check of the step's end state Xn (reference ``ref`` at its time)
+    and command check of its command U, as fixed_step.rk4_loop does them for one run
+    (vectorised; the per-lane bookkeeping then only reads the codes). LIMS: the lanes'
+    limits, flat (5·L)."""
+    for l in range(L):
+        st_dom[l] = _domain_check(lane_column(Xn, l, rows), ref, lane_column(LIMS, l))
+        st_cmd[l] = _command_check(lane_column(U, l))
+
+
+@lane_kernel
 def _accept(X, Xn, active) -> None:
     """X = Xn in the lanes still running (a stopped run keeps its last state)."""
     n = X.shape[0] // L
@@ -83,21 +94,26 @@ def _accept(X, Xn, active) -> None:
 
 
 @kernel(_nrt=False)
-def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, limits, t_final,
-              settle_tol, wlo, whi, Wk, acc, S, reason, t_end, active, rows, law, flown) -> None:
+def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LIMS, t_final,
+              settle_tol, wlo, whi, Wk, SI, acc, S, reason, t_end, active, rows, law,
+              flown) -> None:
     """One group's runs from t = 0 to the end (step ``nsteps``) in lockstep.
 
-    X (n·L) the lanes' initial states, flat; Pl, Cl the lanes' P and C, flat; O, RP, the
-    reference, the time grid, law and models the group's; limits (L, 5), t_final,
-    settle_tol, wlo, whi (L,) per lane; Wk the workspace (:func:`workspace_size`). Writes
+    X (n·L) the lanes' initial states, flat; Pl, Cl, LIMS the lanes' P, C and limits, flat;
+    O, RP, the reference, the time grid, law and models the group's; t_final, settle_tol,
+    wlo, whi (L,) per lane; Wk the workspace (:func:`workspace_size`), SI (2 L,) int64
+    scratch. Writes
     reason, t_end (L,), acc (L, 4, NACC) and S (L, NSTAT) (initialised by the caller), and
     ``active`` (L,): 1 for a lane to run, 0 for a padding lane (its outputs are untouched).
     """
     nL = X.shape[0]
     n = nL // L
-    Xn, Xs = Wk[0:nL], Wk[nL:2 * nL]
-    K0, K1, K2, K3 = Wk[2 * nL:3 * nL], Wk[3 * nL:4 * nL], Wk[4 * nL:5 * nL], Wk[5 * nL:6 * nL]
-    o = 6 * nL
+    sL = nL + _PAD  # buffer starts not 4 KiB apart (loads would wait on unrelated stores)
+    Xn, Xs = Wk[0:nL], Wk[sL:sL + nL]
+    K0, K1 = Wk[2 * sL:2 * sL + nL], Wk[3 * sL:3 * sL + nL]
+    K2, K3 = Wk[4 * sL:4 * sL + nL], Wk[5 * sL:5 * sL + nL]
+    st_dom, st_cmd = SI[0:L], SI[L:2 * L]
+    o = 6 * sL
     U, W, A = Wk[o:o + 4 * L], Wk[o + 4 * L:o + 8 * L], Wk[o + 8 * L:o + 12 * L]
     U2, W2, A2 = Wk[o + 12 * L:o + 16 * L], Wk[o + 16 * L:o + 20 * L], Wk[o + 20 * L:o + 24 * L]
     o += 24 * L
@@ -111,8 +127,7 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, li
     left = 0
     for l in range(L):
         if active[l] > 0.5:
-            lim = (limits[l, 0], limits[l, 1], limits[l, 2], limits[l, 3], limits[l, 4])
-            reason[l] = _domain_check(lane_column(X, l, rows), ref, lim)
+            reason[l] = _domain_check(lane_column(X, l, rows), ref, lane_column(LIMS, l))
             left += 1
     h = dt
     i = 0
@@ -132,18 +147,18 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, li
         reference_eval_call(ref_kind, RP, t_next, ref_n)
         lane_stage(t_next, Xs, K3, U2, W2, A2, ref_n, Pl, Cl, O, nz, plant_model, rows, law, flown)
         _rk4_sum(X, K0, K1, K2, K3, h, Xn)
+        lane_status(Xn, U, ref_n, LIMS, st_dom, st_cmd, rows)
         # the bookkeeping of fixed_step.rk4_loop, lane by lane
         for l in range(L):
             if active[l] < 0.5:
                 continue
-            lim = (limits[l, 0], limits[l, 1], limits[l, 2], limits[l, 3], limits[l, 4])
             final = reason[l] != STOP_NONE or i == nsteps
-            cmd = _command_check(lane_column(U, l))
+            cmd = st_cmd[l]
             st = STOP_NONE
             if not final:
                 st = cmd
                 if st == STOP_NONE:
-                    st = _domain_check(lane_column(Xn, l, rows), ref_n, lim)
+                    st = st_dom[l]
             stop_here = st == STOP_STATE_NONFINITE or st == STOP_COMMAND_NONFINITE
             if final or i % log_every == 0 or stop_here:
                 for j in range(n):
@@ -168,22 +183,25 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, li
         i += 1
 
 
+_PAD = 72  # doubles between the workspace's state-sized buffers
+
+
 def workspace_size(n: int) -> int:
     """Doubles of a group's workspace for a state of n entries (see :func:`lane_loop`)."""
-    return 6 * n * L + 24 * L + n + 8 + 64 + 60
+    return 6 * (n * L + _PAD) + 24 * L + n + 8 + 64 + 60
 
 
 @kernel(parallel=True)
-def lanes_kernel(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, limits,
-                 t_final, settle_tol, wlo, whi, Wk, acc, S, reason, t_end, active, rows, law,
+def lanes_kernel(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LIMS,
+                 t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason, t_end, active, rows, law,
                  flown) -> None:
     """The groups of a batch in parallel (``prange`` over groups). Per group g (rows of the
-    inputs): X[g], Pl[g], Cl[g], limits[g] … as in :func:`lane_loop`; every group shares
+    inputs): X[g], Pl[g], Cl[g], LIMS[g] … as in :func:`lane_loop`; every group shares
     law and models, and each its own O, reference and time grid (rows of O, RP …)."""
     for g in prange(X.shape[0]):
         lane_loop(X[g], nsteps[g], dt[g], log_every[g], plant_model[g], Pl[g], Cl[g], O[g],
-                  ref_kind[g], RP[g], limits[g], t_final[g], settle_tol[g], wlo[g], whi[g],
-                  Wk[g], acc[g], S[g], reason[g], t_end[g], active[g], rows, law, flown)
+                  ref_kind[g], RP[g], LIMS[g], t_final[g], settle_tol[g], wlo[g], whi[g],
+                  Wk[g], SI[g], acc[g], S[g], reason[g], t_end[g], active[g], rows, law, flown)
 
 
 def lane_eligible(s) -> bool:
@@ -224,7 +242,7 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
     X = np.empty((G, n * L))
     Pl = np.empty((G, arrs["P"].shape[1] * L))
     Cl = np.empty((G, arrs["C"].shape[1] * L))
-    limits = np.empty((G, L, 5))
+    LIMS = np.empty((G, 5 * L))
     t_final, settle_tol = np.empty((G, L)), np.empty((G, L))
     wlo, whi, active = np.empty((G, L)), np.empty((G, L)), np.zeros((G, L))
     first = np.array([m[0] for m in lanes])
@@ -233,7 +251,7 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
         X[g] = _flat(arrs["X0"][idx])
         Pl[g] = _flat(arrs["P"][idx])
         Cl[g] = _flat(arrs["C"][idx])
-        limits[g] = arrs["limits"][idx]
+        LIMS[g] = _flat(arrs["limits"][idx])
         t_final[g] = arrs["t_final"][idx]
         settle_tol[g] = arrs["settle_tol"][idx]
         P = arrs["P"][idx]
@@ -246,10 +264,11 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
     reason = np.zeros((G, L), dtype=np.int64)
     t_end = np.zeros((G, L))
     Wk = np.zeros((G, workspace_size(n)))
+    SI = np.zeros((G, 2 * L), dtype=np.int64)
     lanes_kernel(X, arrs["nsteps"][first], arrs["dt"][first], arrs["log_every"][first],
                  arrs["plant_model"][first], Pl, Cl, arrs["O"][first], arrs["ref_kind"][first],
-                 arrs["RP"][first], limits, t_final, settle_tol, wlo, whi, Wk, acc, S, reason,
-                 t_end, active, LaneRows(n), law, Flown.union(arrs["P"]))
+                 arrs["RP"][first], LIMS, t_final, settle_tol, wlo, whi, Wk, SI, acc, S,
+                 reason, t_end, active, LaneRows(n), law, Flown.union(arrs["P"]))
     out_reason = np.empty(N, dtype=np.int64)
     out_t = np.empty(N)
     out_acc = np.empty((N, 4, NACC))
