@@ -1,8 +1,8 @@
 """The lane engine (engines/lanes.py) against the scalar batch kernel, run by run.
 
-A mixed batch (laws, options, references, optional models, runs stopping at the tilt
-limit, diverging or leaving the domain mid-batch; groups of N not a multiple of L and
-N < L) gives every run the same status, end time and metrics on both engines: the
+A mixed batch (laws, options, references, optional models with and without random
+inputs, runs stopping at the tilt limit or diverging mid-batch; groups of N not a multiple
+of L and N < L) gives every run the same status, end time and metrics on both engines: the
 continuous metrics within 1e-12 relative (the lane engine's tanh is within 3 ulp of
 libm's and the compiler contracts multiply-adds in vector form; measured ≤ 4e-13), the
 event metrics (settling time, rotor-saturation time) equal, or one logging interval apart
@@ -51,9 +51,15 @@ def _mixed() -> list:
     runs += [paper.with_(duration=8.0, controller=qt.PaperController.robust())]
     runs += _jitter(rigid.with_(controller=qt.PaperController.robust()), 5, 2)
     runs += _jitter(load_scenario("circle_rigid"), 4, 3)
+    # motor lag, drag, constant wind (deterministic), then with Dryden turbulence and
+    # motion-capture noise too (a seed per run): one kernel for the models
     motors = load_scenario("conditions/motor_lag")
-    runs += _jitter(motors, 3, 4)
-    runs += _jitter(load_scenario("conditions/drag"), 3, 5)
+    env = motors.with_(aero=load_scenario("conditions/drag").aero,
+                       wind=load_scenario("conditions/wind_constant").wind)
+    runs += _jitter(env, 3, 4)
+    noisy = env.with_(wind=load_scenario("conditions/dryden_moderate").wind,
+                      sensors=load_scenario("conditions/sensor_noise").sensors)
+    runs += [s.with_(seed=k) for k, s in enumerate(_jitter(noisy, 5, 5))]
     runs += _jitter(rigid.with_(controller=GeometricController()), 6, 6)
     runs += _jitter(rigid.with_(controller=CascadedPIDController()), 6, 7)
     runs += _jitter(rigid.with_(controller=qt.CompiledController(
@@ -114,10 +120,10 @@ def test_engine_is_checked():
 
 def test_ineligible_runs_go_to_the_scalar_kernel():
     base = load_scenario("paper").with_(duration=2.0)
-    noisy = load_scenario("conditions/sensor_noise").with_(duration=2.0)
     held = load_scenario("conditions/control_100hz").with_(duration=2.0)
-    assert lane_eligible(base) and not lane_eligible(noisy) and not lane_eligible(held)
-    runs = [base, noisy, held]
+    delayed = load_scenario("conditions/delay_10ms").with_(duration=2.0)
+    assert lane_eligible(base) and not lane_eligible(held) and not lane_eligible(delayed)
+    runs = [base, held, delayed]
     a, b = run_batch(runs, engine="lanes"), run_batch(runs, engine="scalar")
     np.testing.assert_array_equal(a.metrics_array()[1:], b.metrics_array()[1:])
     np.testing.assert_allclose(a.metrics_array()[0], b.metrics_array()[0], rtol=1e-12)
@@ -129,9 +135,45 @@ def test_cli_engine_choices_are_the_batch_engines(tmp_path, capsys):
     from quadtrack.engines.batch import ENGINES
 
     assert BATCH_ENGINES == ENGINES
-    with pytest.raises(SystemExit) as exc:
-        main(["batch", "paper", "--samples", "2", "--out", str(tmp_path / "o"),
-              "--engine", "gpu"])
-    assert exc.value.code == 2
+    assert main(["batch", "paper", "--samples", "2", "--out", str(tmp_path / "o"),
+                 "--engine", "gpu"]) == 2
     assert "invalid choice: 'gpu' (choose from 'auto', 'lanes', 'scalar')" in \
         capsys.readouterr().err
+
+
+def test_auto_sends_only_full_enough_groups_to_the_lanes():
+    from quadtrack.engines.batch import LANES_MIN, _by_engine
+
+    base = load_scenario("paper").with_(duration=1.0)
+    same = _jitter(base, LANES_MIN, 10, duration=1.0)
+    # a sweep over the reference: every run its own lane group
+    swept = [base.with_(reference=qt.PaperTrajectory(omega=0.4 + 0.01 * k)) for k in range(20)]
+    runs = same + swept
+    split = dict(_by_engine("auto", runs, list(range(len(runs)))))
+    assert split["lanes"] == list(range(LANES_MIN))
+    assert split["scalar"] == list(range(LANES_MIN, len(runs)))
+    assert dict(_by_engine("lanes", runs, list(range(len(runs)))))["lanes"] == \
+        list(range(len(runs)))
+    assert dict(_by_engine("scalar", runs, list(range(len(runs))))) == \
+        {"scalar": list(range(len(runs)))}
+
+
+def test_auto_uses_a_compiled_lane_kernel_and_does_not_compile_one_for_a_short_batch(
+        monkeypatch):
+    import quadtrack.engines.batch as batch
+    from quadtrack.engines import controller_law
+    from quadtrack.engines.lanes import lanes_compiled
+
+    base = load_scenario("paper").with_(duration=0.5)
+    runs = _jitter(base, LANES, 11, duration=0.5)
+    run_batch(runs, engine="lanes")  # compiled (or loaded) now
+    assert lanes_compiled(batch.pack(runs[:1]), controller_law(base.controller))
+    calls = []
+    real = batch.run_lane_groups
+    monkeypatch.setattr(batch, "run_lane_groups", lambda a, law: calls.append(1) or real(a, law))
+    run_batch(runs)
+    assert calls  # auto took the lanes: the kernel is there
+    calls.clear()
+    monkeypatch.setattr(batch, "lanes_compiled", lambda arrs, law: False)
+    run_batch(runs)
+    assert not calls  # a short batch does not compile a lane kernel

@@ -380,9 +380,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--engine", choices=BATCH_ENGINES, default="auto",
                    help="lanes: runs in lockstep groups vectorised across runs (continuous "
-                   "control without random inputs or sensor errors; the rest on the scalar "
-                   "kernel); scalar: one run per thread; auto (default): lanes where a chunk "
-                   "has enough such runs")
+                   "control, compiled laws; the rest on the scalar kernel); scalar: one run "
+                   "per thread; auto (default): lanes where a chunk has enough such runs")
     p.add_argument("--force", action="store_true",
                    help="run even runs beyond the work budget (very long or very fine runs)")
     p.set_defaults(func=cmd_batch)

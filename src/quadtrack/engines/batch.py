@@ -70,7 +70,7 @@ from ..results import SimulationResult
 from ..validation import ConfigError
 from .fixed_step import new_workspace, rk4_loop
 from .lane_jit import LANES
-from .lanes import lane_eligible, lanes_supported, run_lane_groups
+from .lanes import group_key, lane_eligible, lanes_compiled, lanes_supported, run_lane_groups
 
 METRIC_KEYS = ("rms", "peak", "last_quarter_max", "last_10s_max")
 #: Metric columns of a batch table, in order.
@@ -202,20 +202,35 @@ def _compile_law(arrs: dict[str, np.ndarray], law) -> None:
 
 #: Values of ``run_batch(engine=...)``.
 ENGINES = ("auto", "lanes", "scalar")
-#: Lane-eligible runs of one law and set of models in a chunk from which ``engine="auto"``
-#: uses the lane engine (a group of L lanes costs ≈ L / 2 scalar runs: benchmarks/README.md).
+#: Runs a batch must have for ``engine="auto"`` to compile a lane kernel it does not find in
+#: the cache (≈ 50 s once per law and set of models, against ≈ 10 s for the scalar kernel;
+#: from ≈ 5,000 runs on it pays back within the batch, and every later batch is faster).
+LANES_COMPILE_RUNS = 5000
+#: Runs a lane group must have for ``engine="auto"`` to run it on the lane engine (a group
+#: costs as much as ≈ L / 2 scalar runs, whatever its size: benchmarks/README.md).
 LANES_MIN = LANES // 2
 
 
 def _by_engine(engine: str, runs: list, members: list[int]) -> list[tuple[str, list[int]]]:
-    """The chunk indices ``members`` (scenarios ``runs``) split into (engine, indices)."""
+    """The chunk indices ``members`` (scenarios ``runs``) split into (engine, indices):
+    ``"auto"`` sends a run to the lane engine if at least :data:`LANES_MIN` runs of the chunk
+    share its lane group (:func:`.lanes.group_key`: a sweep over the reference or the options
+    makes one group per run, which would mostly compute padding)."""
     if engine == "scalar":
         return [("scalar", members)]
     ok = [lane_eligible(s) for s in runs]
     lane = [k for k, e in zip(members, ok, strict=True) if e]
     rest = [k for k, e in zip(members, ok, strict=True) if not e]
-    if engine == "auto" and len(lane) < LANES_MIN:
-        rest, lane = members, []
+    if engine == "auto" and lane:
+        cand = [runs[members.index(k)] for k in lane]
+        arrs = pack(cand)
+        keys = [group_key(arrs, j) for j in range(len(cand))]
+        count: dict = {}
+        for key in keys:
+            count[key] = count.get(key, 0) + 1
+        small = {k for k, key in zip(lane, keys, strict=True) if count[key] < LANES_MIN}
+        rest = sorted(rest + list(small))
+        lane = [k for k in lane if k not in small]
     return [(kind, idx) for kind, idx in (("lanes", lane), ("scalar", rest)) if idx]
 
 
@@ -392,9 +407,10 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
     the run indices it finished. Ctrl-C between chunks ends the batch early: the result
     has ``complete = False`` and the runs not reached report ``interrupted``.
     ``engine``: ``"lanes"`` runs every run the lane engine can (:mod:`.lanes`: lockstep
-    groups vectorised across runs; continuous control without random inputs or sensor
-    errors) on it, ``"scalar"`` none, ``"auto"`` (default) those of a chunk's law and models
-    with at least :data:`LANES_MIN` such runs (fewer would mostly fill padding lanes).
+    groups vectorised across runs; continuous control, compiled laws) on it, ``"scalar"``
+    none, ``"auto"`` (default) those of a lane group with at least :data:`LANES_MIN` runs
+    in the chunk (fewer would mostly fill padding lanes), if the lane kernel is compiled
+    already (in numba's cache) or the batch has :data:`LANES_COMPILE_RUNS` runs or more.
     """
     from . import controller_law, run_adaptive, run_rk4
 
@@ -460,6 +476,10 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
                             if bar is not None:
                                 bar.set_description(f"batch (loading the {key[0]} kernel)")
                             t_c = time.perf_counter()
+                            if kind == "lanes" and engine == "auto" and n < LANES_COMPILE_RUNS \
+                                    and not lanes_compiled(arrs, laws[key]):
+                                kind = "scalar"  # a short batch: not worth a first compilation
+                                kkey = (*key, kind)
                             if kind == "lanes" and not lanes_supported(laws[key], key[1], arrs):
                                 kind = "scalar"
                                 kkey = (*key, kind)

@@ -25,6 +25,7 @@ without writing any equation again:
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 import operator
 import types
@@ -235,7 +236,7 @@ def _swapped(v):
         return lane_variant(v)
     try:
         if v in OVERLOADS:
-            return _lane_stub(v)
+            return lane_overload(v)
     except TypeError:  # unhashable
         pass
     return v
@@ -266,8 +267,9 @@ def lane_variant(f):
     return _VARIANTS[key]
 
 
-def _lane_stub(stub):
-    """A stub with the generator of ``stub``'s overload whose implementations are rewritten."""
+def lane_overload(stub):
+    """The lane variant of a stub with a recorded overload (``jit.compiled_overload``): a
+    new stub whose implementations are the overload's, rewritten (made once)."""
     key = id(stub)
     if key not in _VARIANTS:
         gen = OVERLOADS[stub]
@@ -282,6 +284,27 @@ def _lane_stub(stub):
         overload(new, inline="always")(gen_lanes)
         _VARIANTS[key] = new
     return _VARIANTS[key]
+
+
+def lane_omit(stub) -> None:
+    """Compile the recorded overload ``stub`` to nothing in the lane variants made from now
+    on: for a path the lane engine never takes (the held evaluation of zero-order hold),
+    which would otherwise be typed and compiled with every stage (compile time only: the
+    vectorised code is the same)."""
+    gen = OVERLOADS[stub]
+    names = list(inspect.signature(gen).parameters)
+    ns: dict = {"__name__": __name__}
+    exec(f"def impl({', '.join(names)}):\n    pass\n", ns)
+    impl = ns["impl"]
+    new = types.FunctionType(stub.__code__, stub.__globals__, stub.__name__ + "_omitted",
+                             stub.__defaults__, stub.__closure__)
+
+    @functools.wraps(gen)
+    def gen_omitted(*args, **kwargs):
+        return impl
+
+    overload(new, inline="always")(gen_omitted)
+    _VARIANTS[id(stub)] = new
 
 
 _SWAP[id(mathfn.sincos)] = lane_variant(mathfn.sincos_lanes)

@@ -13,11 +13,12 @@ step, the same code as there; a lane whose run has stopped is masked (it keeps i
 status and metrics and stops being accepted) and the group ends when its last run does.
 
 Differences from the scalar engine are round-off: tanh within 3 ulp of libm, the
-compiler's FMA contraction in vector form (measured ≤ 1e-13 relative on the metrics, tests
-in tests/test_lanes.py). What it runs: continuous control (no zero-order hold) without
-random inputs or sensor errors, on the compiled RK4 engine; :func:`lane_eligible` says so
-for one scenario, and :func:`quadtrack.engines.run_batch` sends the rest to the scalar
-batch kernel.
+compiler's FMA contraction in vector form (measured ≤ 4e-13 relative on the metrics, tests
+in tests/test_lanes.py). Random inputs (Dryden turbulence, sensor and motor noise) are the
+same counter-based samples, drawn per lane when rk4_loop draws them. What it runs:
+continuous control (no zero-order hold) on the compiled RK4 engine with a compiled law;
+:func:`lane_eligible` says so for one scenario, and :func:`quadtrack.engines.run_batch`
+sends the rest to the scalar batch kernel.
 """
 
 from __future__ import annotations
@@ -29,9 +30,12 @@ import numpy as np
 from numba import prange
 
 from ..analysis import NACC, NSTAT, new_stats, record_sample
-from ..closedloop import MODE_FRESH, command_check, domain_check, loop_eval
+from ..closedloop import MODE_FRESH, command_check, domain_check, loop_eval, sensor_read
+from ..controllers.registry import law_held
 from ..jit import kernel
 from ..layout import (
+    NNZ,
+    P_SENS,
     STOP_COMMAND_NONFINITE,
     STOP_NONE,
     STOP_STATE_NONFINITE,
@@ -39,24 +43,41 @@ from ..layout import (
     V_WMAX,
     V_WMIN,
 )
-from ..model.flown import Flown
+from ..model.flown import Flown, noise_sources
+from ..model.noise_inputs import noise_refresh
 from ..references import reference_eval_call
-from .lane_jit import LANES, LaneRows, lane_column, lane_kernel, lane_variant
+from .lane_jit import (
+    LANES,
+    LaneRows,
+    lane_column,
+    lane_kernel,
+    lane_omit,
+    lane_overload,
+    lane_variant,
+)
 
 L = LANES
+lane_omit(law_held)  # continuous control only: the held evaluation is never called
 _loop_eval = lane_variant(loop_eval)
 _domain_check = lane_variant(domain_check)
 _command_check = lane_variant(command_check)
+_sensor_read = lane_overload(sensor_read)
+_noise_refresh = lane_overload(noise_refresh)
 
 
 @lane_kernel
-def lane_stage(t, Xs, Kd, U, W, A, ref, Pl, Cl, O, nz, plant_model, rows, law, flown) -> None:
+def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows, law,
+               flown) -> None:
     """Kd = ẋ(t, Xs) for every lane (one RK4 stage; fills the lanes' command U, rotor speeds
     W and produced wrench A). Flat struct-of-arrays: row j of lane l at j·L + l; ``rows``
-    the state's length as a compile-time constant (:class:`~.lane_jit.LaneRows`)."""
+    the state's length as a compile-time constant (:class:`~.lane_jit.LaneRows`). As
+    fixed_step.rk4_step under continuous control: with ``measured`` the law gets the
+    sensor model's measurement XM of Xs (the lanes' noise samples in NZ)."""
     for l in range(L):
-        x = lane_column(Xs, l, rows)
-        _loop_eval(MODE_FRESH, t, x, x, False, x, ref, plant_model, lane_column(Pl, l),
+        x, xm, nz = lane_column(Xs, l, rows), lane_column(XM, l, rows), lane_column(NZ, l)
+        if measured:
+            _sensor_read(flown, x, nz, xm)
+        _loop_eval(MODE_FRESH, t, x, xm, measured, x, ref, plant_model, lane_column(Pl, l),
                    lane_column(Cl, l), O, nz, lane_column(U, l), lane_column(W, l),
                    lane_column(A, l), lane_column(Kd, l, rows), law, flown)
 
@@ -95,8 +116,8 @@ def _accept(X, Xn, active) -> None:
 
 @kernel(_nrt=False)
 def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LIMS, t_final,
-              settle_tol, wlo, whi, Wk, SI, acc, S, reason, t_end, active, rows, law,
-              flown) -> None:
+              settle_tol, wlo, whi, Wk, SI, acc, S, reason, t_end, active, noisy, measured,
+              rows, law, flown) -> None:
     """One group's runs from t = 0 to the end (step ``nsteps``) in lockstep.
 
     X (n·L) the lanes' initial states, flat; Pl, Cl, LIMS the lanes' P, C and limits, flat;
@@ -105,6 +126,8 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
     scratch. Writes
     reason, t_end (L,), acc (L, 4, NACC) and S (L, NSTAT) (initialised by the caller), and
     ``active`` (L,): 1 for a lane to run, 0 for a padding lane (its outputs are untouched).
+    ``noisy`` (L,): 1 for a lane with random inputs (its samples are drawn every step as
+    rk4_loop draws them); ``measured``: the group's controllers read a sensor model.
     """
     nL = X.shape[0]
     n = nL // L
@@ -112,20 +135,23 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
     Xn, Xs = Wk[0:nL], Wk[sL:sL + nL]
     K0, K1 = Wk[2 * sL:2 * sL + nL], Wk[3 * sL:3 * sL + nL]
     K2, K3 = Wk[4 * sL:4 * sL + nL], Wk[5 * sL:5 * sL + nL]
+    XM = Wk[6 * sL:6 * sL + nL]
     st_dom, st_cmd = SI[0:L], SI[L:2 * L]
-    o = 6 * sL
+    o = 7 * sL
     U, W, A = Wk[o:o + 4 * L], Wk[o + 4 * L:o + 8 * L], Wk[o + 8 * L:o + 12 * L]
     U2, W2, A2 = Wk[o + 12 * L:o + 16 * L], Wk[o + 16 * L:o + 20 * L], Wk[o + 20 * L:o + 24 * L]
     o += 24 * L
     xl, ul, wl = Wk[o:o + n], Wk[o + n:o + n + 4], Wk[o + n + 4:o + n + 8]
-    nz = Wk[o + n + 8:o + n + 8 + 64]  # no random inputs in a lane group: zeros
-    o += n + 8 + 64
+    NZ = Wk[o + n + 8:o + n + 8 + NNZ * L]  # the lanes' noise samples (zeros without)
+    o += n + 8 + NNZ * L
     ref = Wk[o:o + 20].reshape((4, 5))
     ref_h = Wk[o + 20:o + 40].reshape((4, 5))
     ref_n = Wk[o + 40:o + 60].reshape((4, 5))
     reference_eval_call(ref_kind, RP, 0.0, ref)
     left = 0
+    any_noisy = False
     for l in range(L):
+        any_noisy = any_noisy or (noisy[l] > 0.5 and active[l] > 0.5)
         if active[l] > 0.5:
             reason[l] = _domain_check(lane_column(X, l, rows), ref, lane_column(LIMS, l))
             left += 1
@@ -134,18 +160,24 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
     while left > 0:
         t = i * dt
         t_next = (i + 1) * dt
+        if any_noisy:  # the samples whose hold interval starts now (per lane, not vectorised)
+            for l in range(L):
+                if noisy[l] > 0.5 and active[l] > 0.5:
+                    _noise_refresh(flown, i, i == 0, lane_column(Pl, l), lane_column(NZ, l))
         reference_eval_call(ref_kind, RP, t, ref)
-        lane_stage(t, X, K0, U, W, A, ref, Pl, Cl, O, nz, plant_model, rows, law, flown)
+        lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows, law,
+                   flown)
         _axpy(X, K0, 0.5 * h, Xs)
         reference_eval_call(ref_kind, RP, t + 0.5 * h, ref_h)
-        lane_stage(t + 0.5 * h, Xs, K1, U2, W2, A2, ref_h, Pl, Cl, O, nz, plant_model, rows,
-                   law, flown)
+        lane_stage(t + 0.5 * h, Xs, K1, U2, W2, A2, XM, NZ, measured, ref_h, Pl, Cl, O,
+                   plant_model, rows, law, flown)
         _axpy(X, K1, 0.5 * h, Xs)
-        lane_stage(t + 0.5 * h, Xs, K2, U2, W2, A2, ref_h, Pl, Cl, O, nz, plant_model, rows,
-                   law, flown)
+        lane_stage(t + 0.5 * h, Xs, K2, U2, W2, A2, XM, NZ, measured, ref_h, Pl, Cl, O,
+                   plant_model, rows, law, flown)
         _axpy(X, K2, h, Xs)
         reference_eval_call(ref_kind, RP, t_next, ref_n)
-        lane_stage(t_next, Xs, K3, U2, W2, A2, ref_n, Pl, Cl, O, nz, plant_model, rows, law, flown)
+        lane_stage(t_next, Xs, K3, U2, W2, A2, XM, NZ, measured, ref_n, Pl, Cl, O, plant_model,
+                   rows, law, flown)
         _rk4_sum(X, K0, K1, K2, K3, h, Xn)
         lane_status(Xn, U, ref_n, LIMS, st_dom, st_cmd, rows)
         # the bookkeeping of fixed_step.rk4_loop, lane by lane
@@ -188,36 +220,35 @@ _PAD = 72  # doubles between the workspace's state-sized buffers
 
 def workspace_size(n: int) -> int:
     """Doubles of a group's workspace for a state of n entries (see :func:`lane_loop`)."""
-    return 6 * (n * L + _PAD) + 24 * L + n + 8 + 64 + 60
+    return 7 * (n * L + _PAD) + 24 * L + n + 8 + NNZ * L + 60
 
 
 @kernel(parallel=True)
 def lanes_kernel(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LIMS,
-                 t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason, t_end, active, rows, law,
-                 flown) -> None:
+                 t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason, t_end, active, noisy,
+                 measured, rows, law, flown) -> None:
     """The groups of a batch in parallel (``prange`` over groups). Per group g (rows of the
     inputs): X[g], Pl[g], Cl[g], LIMS[g] … as in :func:`lane_loop`; every group shares
     law and models, and each its own O, reference and time grid (rows of O, RP …)."""
     for g in prange(X.shape[0]):
         lane_loop(X[g], nsteps[g], dt[g], log_every[g], plant_model[g], Pl[g], Cl[g], O[g],
                   ref_kind[g], RP[g], LIMS[g], t_final[g], settle_tol[g], wlo[g], whi[g],
-                  Wk[g], SI[g], acc[g], S[g], reason[g], t_end[g], active[g], rows, law, flown)
+                  Wk[g], SI[g], acc[g], S[g], reason[g], t_end[g], active[g], noisy[g],
+                  measured[g] > 0.5, rows, law, flown)
 
 
 def lane_eligible(s) -> bool:
     """True if the lane engine runs scenario ``s``: the compiled RK4 engine, continuous
-    control, no random inputs, no sensor errors, a compiled law."""
-    if s.engine != "rk4" or s.hold_steps != 0 or getattr(s.controller, "calls_python", False):
-        return False
-    fl = Flown.of(s.plant_array())
-    return not (fl.sensors or fl.noise)
+    control (no zero-order hold), a compiled law."""
+    return s.engine == "rk4" and s.hold_steps == 0 and \
+        not getattr(s.controller, "calls_python", False)
 
 
 def group_key(arrs: dict[str, np.ndarray], k: int) -> tuple:
     """What the runs of one lane group share (law and models are grouped by the caller)."""
     return (int(arrs["nsteps"][k]), float(arrs["dt"][k]), int(arrs["log_every"][k]),
             int(arrs["plant_model"][k]), int(arrs["ref_kind"][k]), arrs["O"][k].tobytes(),
-            arrs["RP"][k].tobytes())
+            arrs["RP"][k].tobytes(), bool(arrs["P"][k, P_SENS] > 0.5))
 
 
 def _flat(rows: np.ndarray) -> np.ndarray:
@@ -225,11 +256,8 @@ def _flat(rows: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(rows.T).ravel()
 
 
-def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
-    """(reason, t_end, acc, stats) of the packed runs (:func:`quadtrack.engines.batch.pack`)
-    of one law and one set of models, every run :func:`lane_eligible`: grouped by
-    :func:`group_key`, padded to whole groups (the padding lanes copy a run and are not
-    reported), all groups in parallel."""
+def _kernel_args(arrs: dict[str, np.ndarray], law) -> tuple[tuple, list[list[int]]]:
+    """(the arguments of :func:`lanes_kernel`, the runs of each group) for packed runs."""
     N, n = arrs["X0"].shape
     groups: dict[tuple, list[int]] = {}
     for k in range(N):
@@ -245,6 +273,7 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
     LIMS = np.empty((G, 5 * L))
     t_final, settle_tol = np.empty((G, L)), np.empty((G, L))
     wlo, whi, active = np.empty((G, L)), np.empty((G, L)), np.zeros((G, L))
+    noisy, measured = np.zeros((G, L)), np.zeros(G)
     first = np.array([m[0] for m in lanes])
     for g, m in enumerate(lanes):
         idx = np.array(m + [m[0]] * (L - len(m)))
@@ -259,16 +288,30 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
         wlo[g] = np.where(rev, -P[:, V_WMAX], P[:, V_WMIN])
         whi[g] = P[:, V_WMAX]
         active[g, :len(m)] = 1.0
+        noisy[g] = [float(noise_sources(p)) for p in P]
+        measured[g] = float(P[0, P_SENS] > 0.5)
     acc = np.zeros((G, L, 4, NACC))
     S = np.tile(new_stats(), (G, L, 1))
     reason = np.zeros((G, L), dtype=np.int64)
     t_end = np.zeros((G, L))
     Wk = np.zeros((G, workspace_size(n)))
     SI = np.zeros((G, 2 * L), dtype=np.int64)
-    lanes_kernel(X, arrs["nsteps"][first], arrs["dt"][first], arrs["log_every"][first],
-                 arrs["plant_model"][first], Pl, Cl, arrs["O"][first], arrs["ref_kind"][first],
-                 arrs["RP"][first], LIMS, t_final, settle_tol, wlo, whi, Wk, SI, acc, S,
-                 reason, t_end, active, LaneRows(n), law, Flown.union(arrs["P"]))
+    args = (X, arrs["nsteps"][first], arrs["dt"][first], arrs["log_every"][first],
+            arrs["plant_model"][first], Pl, Cl, arrs["O"][first], arrs["ref_kind"][first],
+            arrs["RP"][first], LIMS, t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason,
+            t_end, active, noisy, measured, LaneRows(n), law, Flown.union(arrs["P"]))
+    return args, lanes
+
+
+def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
+    """(reason, t_end, acc, stats) of the packed runs (:func:`quadtrack.engines.batch.pack`)
+    of one law and one set of models, every run :func:`lane_eligible`: grouped by
+    :func:`group_key`, padded to whole groups (the padding lanes copy a run and are not
+    reported), all groups in parallel."""
+    N = arrs["X0"].shape[0]
+    args, lanes = _kernel_args(arrs, law)
+    lanes_kernel(*args)
+    reason, t_end, acc, S = args[20], args[19], args[17], args[18]
     out_reason = np.empty(N, dtype=np.int64)
     out_t = np.empty(N)
     out_acc = np.empty((N, 4, NACC))
@@ -281,6 +324,21 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
 
 
 _UNSUPPORTED: set[tuple[str, str]] = set()
+
+
+def lanes_compiled(arrs: dict[str, np.ndarray], law) -> bool:
+    """True if the lane kernel for these packed runs' law and models is compiled in this
+    process or in numba's disk cache (so running them on lanes costs no compilation). Reads
+    numba's dispatcher cache (internal API): False where it cannot tell."""
+    one = {k: v[:1].copy() for k, v in arrs.items()}
+    args, _ = _kernel_args(one, law)
+    try:
+        sig = tuple(lanes_kernel.typeof_pyval(a) for a in args)
+        if sig in lanes_kernel.overloads:
+            return True
+        return lanes_kernel._cache.load_overload(sig, lanes_kernel.targetctx) is not None
+    except Exception:  # another numba: do not guess
+        return False
 
 
 def lanes_supported(law, flown_key: str, arrs: dict[str, np.ndarray]) -> bool:
