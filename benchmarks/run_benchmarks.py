@@ -14,7 +14,8 @@ Measured:
   cache (new NUMBA_CACHE_DIR) and again with that cache warm;
 * batch throughput (runs/s; best and median of 3 subprocesses for N = 1,000, one for
   10,000) and peak RSS (getrusage high-water mark) for N = 1,000 and 10,000 paper runs
-  with varied initial states;
+  with varied initial states, on the lane engine (``run_batch``'s default for these
+  batches) and, for N = 1,000, on the scalar kernel (``engine="scalar"``);
 * the real-world models: the paper's experiment with motor lags (30 ms), typical drag,
   moderate Dryden turbulence in a 3 m/s wind and motion-capture sensor noise, against the
   same run on the ideal vehicle (ratio of the times), and a batch of such runs, each with
@@ -284,7 +285,8 @@ def _fmt(results: dict) -> str:
                      f"{1e3 * m['ideal']['median_s']:.1f} ms ({1e3 * m['ideal']['best_s']:.1f}):"
                      f" {m['ratio_median']:.2f}x median, {m['ratio_best']:.2f}x best")
     for key, label in (("batch", "batch (lane engine)"), ("batch_scalar", "batch, scalar kernel"),
-                       ("batch_models", "batch, models + seeds"),
+                       ("batch_models", "batch, models + seeds (lane engine)"),
+                       ("batch_models_scalar", "batch, models + seeds, scalar kernel"),
                        ("batch_geometric", "batch, geometric (rigid.toml)"),
                        ("batch_pid", "batch, PID (rigid.toml)")):
         for b in results.get(key, []):
@@ -331,6 +333,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     results["batch_scalar"] = bench_batch(args.batch_sizes[:1], args.batch_repeats,
                                           engine="scalar")
     results["batch_models"] = bench_batch([1000], args.batch_repeats, "models")
+    results["batch_models_scalar"] = bench_batch([1000], 1, "models", engine="scalar")
     for law in ("geometric", "pid"):  # issue 14: the baselines' batches, measured likewise
         results[f"batch_{law}"] = bench_batch(args.batch_sizes, args.batch_repeats, law, RIGID)
     results["machine"]["loadavg_at_end"] = os.getloadavg()

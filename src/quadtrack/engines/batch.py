@@ -211,8 +211,10 @@ LANES_COMPILE_RUNS = 5000
 LANES_MIN = LANES // 2
 
 
-def _by_engine(engine: str, runs: list, members: list[int]) -> list[tuple[str, list[int]]]:
-    """The chunk indices ``members`` (scenarios ``runs``) split into (engine, indices):
+def _by_engine(engine: str, runs: list, members: list[int], packed: dict | None = None
+               ) -> list[tuple[str, list[int]]]:
+    """The chunk indices ``members`` (scenarios ``runs``) split into (engine, indices)
+    (``packed``: receives the packed arrays of the lane runs, when made here, by indices):
     ``"auto"`` sends a run to the lane engine if at least :data:`LANES_MIN` runs of the chunk
     share its lane group (:func:`.lanes.group_key`: a sweep over the reference or the options
     makes one group per run, which would mostly compute padding)."""
@@ -229,6 +231,8 @@ def _by_engine(engine: str, runs: list, members: list[int]) -> list[tuple[str, l
         for key in keys:
             count[key] = count.get(key, 0) + 1
         small = {k for k, key in zip(lane, keys, strict=True) if count[key] < LANES_MIN}
+        if not small and packed is not None:
+            packed[tuple(lane)] = arrs
         rest = sorted(rest + list(small))
         lane = [k for k in lane if k not in small]
     return [(kind, idx) for kind, idx in (("lanes", lane), ("scalar", rest)) if idx]
@@ -468,9 +472,12 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
                         groups.setdefault(key, []).append(k)
                         laws[key] = law
                 for key, members in groups.items():
+                    packed: dict = {}
                     for kind, compiled in _by_engine(engine, [batch_runs[k] for k in members],
-                                                     members):
-                        arrs = pack([batch_runs[k] for k in compiled])
+                                                     members, packed):
+                        arrs = packed.pop(tuple(compiled), None)
+                        if arrs is None:
+                            arrs = pack([batch_runs[k] for k in compiled])
                         kkey = (*key, kind)
                         if kkey not in ready:  # compile first, then restart the bar's clock
                             if bar is not None:

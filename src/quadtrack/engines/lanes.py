@@ -311,7 +311,7 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
     N = arrs["X0"].shape[0]
     args, lanes = _kernel_args(arrs, law)
     lanes_kernel(*args)
-    reason, t_end, acc, S = args[20], args[19], args[17], args[18]
+    acc, S, reason, t_end = args[17], args[18], args[19], args[20]
     out_reason = np.empty(N, dtype=np.int64)
     out_t = np.empty(N)
     out_acc = np.empty((N, 4, NACC))
