@@ -298,6 +298,18 @@ def _fmt(results: dict) -> str:
     return "\n".join(lines)
 
 
+def _batches(results: dict, args) -> None:
+    """Every batch row into ``results``: the paper's batch on the lane engine and on the
+    scalar kernel, every model on with seeds (both), the geometric and PID laws."""
+    results["batch"] = bench_batch(args.batch_sizes, args.batch_repeats)
+    results["batch_scalar"] = bench_batch(args.batch_sizes[:1], args.batch_repeats,
+                                          engine="scalar")
+    results["batch_models"] = bench_batch([1000], args.batch_repeats, "models")
+    results["batch_models_scalar"] = bench_batch([1000], 1, "models", engine="scalar")
+    for law in ("geometric", "pid"):  # issue 14: the baselines' batches, measured likewise
+        results[f"batch_{law}"] = bench_batch(args.batch_sizes, args.batch_repeats, law, RIGID)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results.json"))
@@ -312,8 +324,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--skip-compile", action="store_true")
     ap.add_argument("--laws-only", action="store_true",
                     help="only the geometric and PID batches, merged into --out's results")
+    ap.add_argument("--batches-only", action="store_true",
+                    help="only the batch rows (lane engine and scalar kernel, models, "
+                    "geometric, PID), merged into --out's results")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
+    if args.batches_only:
+        results = json.loads(Path(args.out).read_text())
+        _batches(results, args)
+        print(_fmt({**results, "paper": {}, "compile": None, "models": None}))
+        Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
+        print(f"wrote {args.out}")
+        return 0
     if args.laws_only:
         results = json.loads(Path(args.out).read_text())
         for law in ("geometric", "pid"):
@@ -329,13 +351,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.skip_compile:
         results["compile"] = bench_compile()
     results["models"] = bench_models(max(1, args.rounds // 2), args.repeats)
-    results["batch"] = bench_batch(args.batch_sizes, args.batch_repeats)
-    results["batch_scalar"] = bench_batch(args.batch_sizes[:1], args.batch_repeats,
-                                          engine="scalar")
-    results["batch_models"] = bench_batch([1000], args.batch_repeats, "models")
-    results["batch_models_scalar"] = bench_batch([1000], 1, "models", engine="scalar")
-    for law in ("geometric", "pid"):  # issue 14: the baselines' batches, measured likewise
-        results[f"batch_{law}"] = bench_batch(args.batch_sizes, args.batch_repeats, law, RIGID)
+    _batches(results, args)
     results["machine"]["loadavg_at_end"] = os.getloadavg()
     print(_fmt(results))
     Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
