@@ -4,7 +4,7 @@ A mixed batch (laws, options, references, optional models with and without rando
 inputs, runs stopping at the tilt limit or diverging mid-batch; groups of N not a multiple
 of L and N < L) gives every run the same status, end time and metrics on both engines: the
 continuous metrics within 1e-12 relative (the lane engine's tanh is within 3 ulp of
-libm's and the compiler contracts multiply-adds in vector form; measured ≤ 4e-13), the
+libm's and the compiler contracts multiply-adds in vector form; measured ≤ 4.2e-13), the
 event metrics (settling time, rotor-saturation time) equal, or one logging interval apart
 for at most one run (a sample on the threshold to round-off).
 """

@@ -13,7 +13,7 @@ step, the same code as there; a lane whose run has stopped is masked (it keeps i
 status and metrics and stops being accepted) and the group ends when its last run does.
 
 Differences from the scalar engine are round-off: tanh within 3 ulp of libm, the
-compiler's FMA contraction in vector form (measured ≤ 4e-13 relative on the metrics, tests
+compiler's FMA contraction in vector form (measured ≤ 4.2e-13 relative on the metrics, tests
 in tests/test_lanes.py). Random inputs (Dryden turbulence, sensor and motor noise) are the
 same counter-based samples, drawn per lane when rk4_loop draws them. What it runs:
 continuous control (no zero-order hold) on the compiled RK4 engine with a compiled law;
