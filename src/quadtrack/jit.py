@@ -27,6 +27,10 @@ from __future__ import annotations
 
 from numba import njit
 
+from . import _numba_patches
+
+_numba_patches.install()  # compile time: numba's inliner and flag comparisons (see there)
+
 FASTMATH = {"contract", "arcp", "nsz", "afn"}
 
 

@@ -1,0 +1,126 @@
+"""Two compile-time fixes to numba internals: same IR and machine code, less time to get it.
+
+A first run spends most of its time in numba's Python-side passes, and two of their costs
+grow faster than the code does (measured on the paper's first run, benchmarks/README.md,
+"Compile time"):
+
+* **Inlining copies an inlined function's scope once per block.**
+  ``numba.core.inline_closurecall.InlineWorker.inline_ir`` (the inliner behind every
+  ``inline="always"`` function and overload) deep-copies the callee's IR block by block,
+  each with a fresh ``copy.deepcopy`` memo. Every variable refers to the function's scope,
+  which holds all its variables, so each block copy copies the whole scope again: blocks ×
+  variables. :func:`install_inline_copy` gives that module a ``copy`` whose ``deepcopy``
+  shares one memo among the blocks of one IR copy, as one ``deepcopy`` of the whole IR
+  would (the scope is copied once; the blocks' contents exactly as before).
+* **Compile flags compared option by option.** The overload templates cache their
+  implementations under a key holding the compile flags, whose hash is the same for every
+  flag set (numba hashes the option names) and whose equality reads every option:
+  ~10⁵ comparisons of ~60 options a first run. :func:`install_config_eq` compares the
+  options set explicitly (an option set in neither has its default in both), with the
+  same result.
+
+Installed on import of :mod:`quadtrack.jit` (they then serve any numba code in the
+process); ``QUADTRACK_NUMBA_PATCHES=0`` leaves numba untouched, and a numba whose internals
+do not look as expected is left alone (:data:`INSTALLED` says what was patched).
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import sys
+import types
+
+#: What :func:`install` patched in this process: "inline_copy", "config_eq".
+INSTALLED: set[str] = set()
+
+_SHIM_NAME = "quadtrack_inline_copy"
+_last: list = [None, None]  # (the IR copy being filled, the memo its blocks share)
+
+
+def _deepcopy(x, memo=None):
+    """``copy.deepcopy``; for the blocks of one IR copy made by ``inline_ir``'s nested
+    ``copy_ir`` (recognised from the calling frame and its new IR ``kernel_copy``), one
+    memo for all of them."""
+    if memo is None:
+        f = sys._getframe(1)
+        if f.f_code.co_name == "copy_ir":
+            target = f.f_locals.get("kernel_copy")
+            if target is not None:
+                if _last[0] is not target:
+                    _last[0], _last[1] = target, {}
+                return copy.deepcopy(x, _last[1])
+    return copy.deepcopy(x, memo)
+
+
+def install_inline_copy() -> bool:
+    """Patch numba's inliner's IR copy (see the module docstring); False if this numba's
+    inliner is not the one the patch was written for."""
+    try:
+        from numba.core import inline_closurecall as icc
+    except ImportError:  # pragma: no cover - another numba
+        return False
+    if getattr(icc.copy, "__name__", "") == _SHIM_NAME:
+        return True
+    inline_ir = getattr(getattr(icc, "InlineWorker", None), "inline_ir", None)
+    nested = [c for c in getattr(getattr(inline_ir, "__code__", None), "co_consts", ())
+              if isinstance(c, types.CodeType)]
+    if icc.copy is not copy or not any(c.co_name == "copy_ir" and "kernel_copy" in
+                                       c.co_varnames for c in nested):
+        return False  # pragma: no cover - another numba
+    shim = types.ModuleType(_SHIM_NAME)
+    shim.__dict__.update({k: getattr(copy, k) for k in dir(copy) if not k.startswith("__")})
+    shim.deepcopy = _deepcopy
+    icc.copy = shim
+    return True
+
+
+def _config_eq(self, other):
+    """``TargetConfig.__eq__`` (equal values of every option), reading only the options set
+    explicitly in either."""
+    from numba.core.targetconfig import TargetConfig
+
+    if not isinstance(other, TargetConfig):
+        return NotImplemented
+    if self is other:
+        return True
+    if type(self) is not type(other):
+        return self.values() == other.values()
+    a, b = self._values, other._values
+    if a == b:
+        return True
+    opts = self.options
+    return all(a.get(k, opts[k].default) == b.get(k, opts[k].default)
+               for k in a.keys() | b.keys())
+
+
+def _config_hash(self):
+    """``TargetConfig.__hash__`` as numba defines it (the sorted option names), without
+    reading every option's value to list the names."""
+    return hash(tuple(sorted(self.options)))
+
+
+def install_config_eq() -> bool:
+    """Faster equality and hash for numba's compile flags (the same results); False if this
+    numba's flags are not the ones the patch was written for."""
+    try:
+        from numba.core.targetconfig import TargetConfig
+    except ImportError:  # pragma: no cover - another numba
+        return False
+    if not (hasattr(TargetConfig, "options") and "_values" in TargetConfig.__slots__
+            and hasattr(TargetConfig, "values")):
+        return False  # pragma: no cover - another numba
+    TargetConfig.__eq__ = _config_eq
+    TargetConfig.__hash__ = _config_hash
+    return True
+
+
+def install() -> set[str]:
+    """Install both patches unless ``QUADTRACK_NUMBA_PATCHES=0``; returns :data:`INSTALLED`."""
+    if os.environ.get("QUADTRACK_NUMBA_PATCHES", "1").strip() == "0":
+        return INSTALLED
+    if install_inline_copy():
+        INSTALLED.add("inline_copy")
+    if install_config_eq():
+        INSTALLED.add("config_eq")
+    return INSTALLED

@@ -1,0 +1,123 @@
+"""quadtrack._numba_patches: numba's inliner copies IR the same way, only faster; compile-flag
+equality and hash give numba's own results."""
+
+from __future__ import annotations
+
+import copy
+import os
+import subprocess
+import sys
+
+import numpy as np
+from numba import njit
+from numba.core import inline_closurecall as icc
+from numba.core.compiler import Flags, run_frontend
+
+import quadtrack  # noqa: F401  (installs the patches)
+from quadtrack import _numba_patches as patches
+
+
+def _branchy(x, n):
+    s = 0.0
+    for i in range(n):
+        if x > i:
+            s += x * i
+        elif x < -i:
+            s -= x
+        else:
+            s += 1.0
+    while s > 100.0:
+        s *= 0.5
+    return s
+
+
+def test_installed_on_this_numba():
+    # the numba the package pins has the internals the patches were written for
+    assert patches.INSTALLED == {"inline_copy", "config_eq"}
+    assert icc.copy.__name__ == patches._SHIM_NAME
+
+
+def _copy_blocks(the_ir, deep):
+    """What inline_ir's nested copy_ir does, with ``deep`` as its ``copy.deepcopy``."""
+    def copy_ir(the_ir):  # named as numba's: the patch recognises its frame
+        kernel_copy = the_ir.copy()
+        kernel_copy.blocks = {}
+        for label in the_ir.blocks:
+            kernel_copy.blocks[label] = deep(the_ir.blocks[label])
+        return kernel_copy
+    return copy_ir(the_ir)
+
+
+def test_inline_copy_same_ir_one_scope():
+    fir = run_frontend(_branchy)
+    before = fir.dump_to_string() if hasattr(fir, "dump_to_string") else None
+    plain = _copy_blocks(fir, copy.deepcopy)
+    fast = _copy_blocks(fir, patches._deepcopy)
+    assert len(fir.blocks) > 5
+    for label in fir.blocks:  # statement for statement the same IR
+        a, b = plain.blocks[label], fast.blocks[label]
+        assert [str(s) for s in a.body] == [str(s) for s in b.body]
+        assert a.scope == b.scope == fir.blocks[label].scope
+    scopes = {id(b.scope) for b in fast.blocks.values()}
+    assert len(scopes) == 1  # one copy of the scope, shared (numba: one per block)
+    assert len({id(b.scope) for b in plain.blocks.values()}) == len(fir.blocks)
+    assert scopes.isdisjoint({id(b.scope) for b in fir.blocks.values()})
+    # a second copy of the same IR is a new copy (the memo is per IR copy)
+    again = _copy_blocks(fir, patches._deepcopy)
+    assert {id(b.scope) for b in again.blocks.values()}.isdisjoint(scopes)
+    # renaming in the copy (as inline_ir does) leaves the original alone
+    n0 = len(fir.blocks[min(fir.blocks)].scope.localvars._con)
+    next(iter(fast.blocks.values())).scope.redefine("x", loc=fir.loc)
+    assert len(fir.blocks[min(fir.blocks)].scope.localvars._con) == n0
+    if before is not None:
+        assert fir.dump_to_string() == before
+
+
+def test_inlined_function_compiles_and_agrees():
+    inner = njit(inline="always")(_branchy)
+
+    @njit
+    def outer(x, n):
+        return inner(x, n) + inner(-x, n + 1)
+
+    for x in (-7.5, -0.3, 0.0, 2.25, 40.0):
+        assert outer(x, 9) == _branchy(x, 9) + _branchy(-x, 10)
+
+
+def test_config_eq_and_hash_are_numbas():
+    rng = np.random.default_rng(3)
+    names = ["nrt", "boundscheck", "debuginfo", "no_cpython_wrapper", "release_gil",
+             "auto_parallel", "noalias", "forceinline", "no_rewrites", "error_model"]
+    names = [n for n in names if n in Flags.options]
+    flags = []
+    for _ in range(60):
+        f = Flags()
+        for n in rng.choice(names, size=rng.integers(0, 4), replace=False):
+            default = Flags.options[n].default
+            if n == "error_model":
+                setattr(f, n, str(rng.choice(["python", "numpy"])))
+            elif rng.random() < 0.3:
+                setattr(f, n, default)  # set explicitly to its default: still equal
+            elif isinstance(default, bool):
+                setattr(f, n, not default)
+        flags.append(f)
+    flags.append(Flags())
+    equal_pairs = 0
+    for a in flags:
+        for b in flags:
+            want = a.values() == b.values()
+            assert (a == b) is want
+            equal_pairs += want
+            assert hash(a) == hash(tuple(sorted(a.values())))
+    assert equal_pairs > len(flags)  # the sample has equal flag sets built differently
+    assert (Flags() == object()) is False
+
+
+def test_opt_out_leaves_numba_alone():
+    env = {**os.environ, "QUADTRACK_NUMBA_PATCHES": "0"}
+    code = ("import copy, quadtrack; from quadtrack import _numba_patches as p; "
+            "from numba.core import inline_closurecall as icc; "
+            "print(sorted(p.INSTALLED), icc.copy is copy)")
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       check=True)
+    assert r.stdout.split() == ["[]", "True"]
