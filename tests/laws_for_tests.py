@@ -46,3 +46,12 @@ def wrong_size_law(t, y, xc, ref, veh, p, u, dxc):
     u[1] = u[2] = u[3] = 0.0
     dxc[0] = 0.0
     dxc[1] = 0.0
+
+
+@njit(cache=True)
+def pd_law_summing(t, y, xc, ref, veh, p, u, dxc):
+    """pd_law, plus a term written with np.sum over a slice of the state (exactly zero for a
+    finite state): the lane engine's columns have no np.sum, so its runs fall back to the
+    scalar batch kernel."""
+    pd_law(t, y, xc, ref, veh, p, u, dxc)
+    u[3] += 0.0 * np.sum(y[9:12])

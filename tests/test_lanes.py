@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import quadtrack as qt
-from laws_for_tests import PD_GAINS, pd_law
+from laws_for_tests import PD_GAINS, pd_law, pd_law_summing
 from quadtrack.analysis import NACC
 from quadtrack.config import load_scenario
 from quadtrack.controllers import CascadedPIDController, GeometricController
@@ -127,6 +127,16 @@ def test_ineligible_runs_go_to_the_scalar_kernel():
     a, b = run_batch(runs, engine="lanes"), run_batch(runs, engine="scalar")
     np.testing.assert_array_equal(a.metrics_array()[1:], b.metrics_array()[1:])
     np.testing.assert_allclose(a.metrics_array()[0], b.metrics_array()[0], rtol=1e-12)
+
+
+def test_a_law_the_lanes_cannot_compile_falls_back_with_a_warning():
+    law = qt.CompiledController(pd_law_summing, n_states=1, params=PD_GAINS)
+    runs = _jitter(load_scenario("rigid").with_(controller=law), LANES, 10, duration=2.0)
+    with pytest.warns(RuntimeWarning, match="not compiled for the lane engine.*scalar batch"):
+        lane = run_batch(runs, engine="lanes")
+    scalar = run_batch(runs, engine="scalar")
+    assert list(lane.status_names()) == list(scalar.status_names())
+    np.testing.assert_array_equal(lane.metrics_array(), scalar.metrics_array())
 
 
 def test_cli_engine_choices_are_the_batch_engines(tmp_path, capsys):

@@ -66,11 +66,8 @@ from .layout import (
     V_ARM,
     V_KQ,
     V_KT,
-    V_REVERSIBLE,
-    V_WMAX,
-    V_WMIN,
 )
-from .model.actuator import actuate, allocate_speeds_signed
+from .model.actuator import actuate, allocate_speeds_signed, rotor_speed_limits
 from .model.aerodynamics import NAERO, aero_wrench
 from .model.disturbances import NDIST, disturbance_at
 from .model.flown import Flown, FlownType, has_environment, has_motors
@@ -232,10 +229,7 @@ def motor_side(x, P, C, nz, u_cmd, omega, u_act, dx) -> None:
     follows its (noisy, clipped to the true limits) command with time constant τ_m; the
     rotors produce the wrench of the motor *states* with the true coefficients."""
     c0, c1, c2, c3 = allocate_speeds_signed(u_cmd, C, P)
-    if P[V_REVERSIBLE] > 0.5:
-        wmin, wmax = -P[V_WMAX], P[V_WMAX]
-    else:
-        wmin, wmax = P[V_WMIN], P[V_WMAX]
+    wmin, wmax = rotor_speed_limits(P)
     cmd = motor_command((c0, c1, c2, c3), (nz[NZ_MOT], nz[NZ_MOT + 1], nz[NZ_MOT + 2],
                                             nz[NZ_MOT + 3]), P[P_MOT + 2], wmin, wmax)
     w = (x[IMOT], x[IMOT + 1], x[IMOT + 2], x[IMOT + 3])

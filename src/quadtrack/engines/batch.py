@@ -70,7 +70,14 @@ from ..results import SimulationResult
 from ..validation import ConfigError
 from .fixed_step import new_workspace, rk4_loop
 from .lane_jit import LANES
-from .lanes import group_key, lane_eligible, lanes_compiled, lanes_supported, run_lane_groups
+from .lanes import (
+    group_key,
+    lane_eligible,
+    lanes_compiled,
+    lanes_supported,
+    probe_run,
+    run_lane_groups,
+)
 
 METRIC_KEYS = ("rms", "peak", "last_quarter_max", "last_10s_max")
 #: Metric columns of a batch table, in order.
@@ -195,9 +202,7 @@ def _compile_law(arrs: dict[str, np.ndarray], law) -> None:
     """Compile (or load from the cache) the batch kernel for ``law`` with a zero-step run of
     the chunk's first scenario, so compile time never counts as run time (the progress bar's
     rate, a chunk's timing)."""
-    one = {k: v[:1].copy() for k, v in arrs.items()}
-    one["nsteps"][:] = 0
-    _run_chunk(one, law)
+    _run_chunk(probe_run(arrs), law)
 
 
 #: Values of ``run_batch(engine=...)``.

@@ -63,10 +63,8 @@ from ..layout import (
     STOP_NONE,
     STOP_RUNNING,
     STOP_STATE_NONFINITE,
-    V_REVERSIBLE,
-    V_WMAX,
-    V_WMIN,
 )
+from ..model.actuator import rotor_speed_limits
 from ..model.flown import FlownType
 from ..model.noise_inputs import noise_refresh, noise_sources
 from ..model.sensors import S_DELAY
@@ -267,6 +265,28 @@ def _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_k
         record_sample(acc, S, t, x, ref_log, u_act, omega, t_final, settle_tol, wlo, whi)
 
 
+@kernel(inline=True)
+def step_outcome(i, log_every, final, reason, cmd, dom):
+    """What a fixed-step loop does after step i (shared by :func:`rk4_loop` and the lane
+    engine's loop): (log the sample at (t_i, x_i)?, stop here?, the run's stop reason).
+
+    ``final``: the step only closes the run (the previous step stopped it, ``reason``, or
+    i is the last step); ``cmd``: the check of step i's command; ``dom``: the domain check
+    of the state step i reached (read only if the run goes on and the command is finite).
+    Logs every ``log_every`` steps, the last sample, and the last finite one before a
+    non-finite step or command; a run that ends on a non-finite command says so."""
+    st = STOP_NONE
+    if not final:
+        st = cmd if cmd != STOP_NONE else dom
+    stop_here = st == STOP_STATE_NONFINITE or st == STOP_COMMAND_NONFINITE
+    log = final or i % log_every == 0 or stop_here
+    if final:
+        if reason == STOP_NONE and cmd != STOP_NONE:
+            return log, True, cmd  # the last sample's command is non-finite
+        return log, True, reason
+    return log, stop_here, st  # a non-finite step: keep everything up to the last finite
+
+
 @kernel(_nrt=False)
 def rk4_loop(x0, i0, i_end, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, ref_kind,
              RP, limits, T, X, U, UC, W, ilog0, t_final, acc, S, Wk, K, Rb, progress, law,
@@ -312,10 +332,7 @@ def rk4_loop(x0, i0, i_end, dt, nsteps, hold_steps, log_every, plant_model, P, C
     for j in range(nrp):
         RPw[j] = RP[j]
     settle_tol = limits[LIM_SETTLE]
-    if P[V_REVERSIBLE] > 0.5:
-        wlo, whi = -P[V_WMAX], P[V_WMAX]
-    else:
-        wlo, whi = P[V_WMIN], P[V_WMAX]
+    wlo, whi = rotor_speed_limits(P)
     check_position = limits[LIM_POSITION] < np.inf
     hold = hold_steps > 0
     measured = P[P_SENS] > 0.5
@@ -344,32 +361,22 @@ def rk4_loop(x0, i0, i_end, dt, nsteps, hold_steps, log_every, plant_model, P, C
         # sample buffers at (t, x) and xn is discarded
         rk4_step(t, h, t_next, i, Wk, K, Rb, n, npp, ncc, nrp, nring, RP, hold, hold_steps,
                  tick, ref_ready, measured, plant_model, O, ref_kind, law, flown)
-        st = STOP_NONE
         cmd = command_check(u_cmd)
-        if not final:
-            st = cmd
-            if st == STOP_NONE:
-                if hold and check_position:
-                    # every step under zero-order hold: inlined (a call cost 5 % of the run)
-                    reference_eval(ref_kind, RPw, t_next, s_ref)
-                    st = domain_check(xn, s_ref, limits)
-                else:  # continuous: the last stage evaluated ref(t + h)
-                    st = domain_check(xn, ref_next, limits)
-        # log the sample at (t, x): every log_every steps, the last one, and the last
-        # finite one before a non-finite step or command (one call site as well)
-        stop_here = st == STOP_STATE_NONFINITE or st == STOP_COMMAND_NONFINITE
-        if final or i % log_every == 0 or stop_here:
+        dom = STOP_NONE  # the domain check of the step's end state, where it matters
+        if not final and cmd == STOP_NONE:
+            if hold and check_position:
+                # every step under zero-order hold: inlined (a call cost 5 % of the run)
+                reference_eval(ref_kind, RPw, t_next, s_ref)
+                dom = domain_check(xn, s_ref, limits)
+            else:  # continuous: the last stage evaluated ref(t + h)
+                dom = domain_check(xn, ref_next, limits)
+        log, done, reason = step_outcome(i, log_every, final, reason, cmd, dom)
+        if log:  # one call site as well
             _record(ilog, t, x, u_act, u_cmd, omega, store, T, X, U, UC, W, stats, ref_kind,
                     RPw, ref, not hold, ref_log, t_final, acc, S, settle_tol, wlo, whi)
             ilog += 1
-        if final:
-            if reason == STOP_NONE and cmd != STOP_NONE:
-                reason = cmd  # the last sample's command is non-finite
+        if done:
             break
-        if stop_here:  # keep everything up to the last finite state
-            reason = st
-            break
-        reason = st
         for j in range(n):  # accept the step (rk4_step always reads x and writes xn)
             x[j] = xn[j]
         i += 1

@@ -23,7 +23,6 @@ sends the rest to the scalar batch kernel.
 
 from __future__ import annotations
 
-import sys
 import warnings
 
 import numpy as np
@@ -36,16 +35,13 @@ from ..jit import kernel
 from ..layout import (
     NNZ,
     P_SENS,
-    STOP_COMMAND_NONFINITE,
     STOP_NONE,
-    STOP_STATE_NONFINITE,
-    V_REVERSIBLE,
-    V_WMAX,
-    V_WMIN,
 )
+from ..model.actuator import rotor_speed_limits
 from ..model.flown import Flown, noise_sources
 from ..model.noise_inputs import noise_refresh
 from ..references import reference_eval_call
+from .fixed_step import step_outcome
 from .lane_jit import (
     LANES,
     LaneRows,
@@ -57,6 +53,7 @@ from .lane_jit import (
 )
 
 L = LANES
+_speed_limits = rotor_speed_limits.py_func  # per lane, in Python (the same source)
 lane_omit(law_held)  # continuous control only: the held evaluation is never called
 _loop_eval = lane_variant(loop_eval)
 _domain_check = lane_variant(domain_check)
@@ -185,14 +182,9 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
             if active[l] < 0.5:
                 continue
             final = reason[l] != STOP_NONE or i == nsteps
-            cmd = st_cmd[l]
-            st = STOP_NONE
-            if not final:
-                st = cmd
-                if st == STOP_NONE:
-                    st = st_dom[l]
-            stop_here = st == STOP_STATE_NONFINITE or st == STOP_COMMAND_NONFINITE
-            if final or i % log_every == 0 or stop_here:
+            log, done, reason[l] = step_outcome(i, log_every, final, reason[l], st_cmd[l],
+                                                st_dom[l])
+            if log:
                 for j in range(n):
                     xl[j] = X[j * L + l]
                 for j in range(4):
@@ -200,17 +192,10 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
                     wl[j] = W[j * L + l]
                 record_sample(acc[l], S[l], t, xl, ref, ul, wl, t_final[l], settle_tol[l],
                               wlo[l], whi[l])
-            if final or stop_here:
-                if final:
-                    if reason[l] == STOP_NONE and cmd != STOP_NONE:
-                        reason[l] = cmd
-                else:
-                    reason[l] = st
+            if done:
                 t_end[l] = t
                 active[l] = 0.0
                 left -= 1
-                continue
-            reason[l] = st
         _accept(X, Xn, active)
         i += 1
 
@@ -284,9 +269,7 @@ def _kernel_args(arrs: dict[str, np.ndarray], law) -> tuple[tuple, list[list[int
         t_final[g] = arrs["t_final"][idx]
         settle_tol[g] = arrs["settle_tol"][idx]
         P = arrs["P"][idx]
-        rev = P[:, V_REVERSIBLE] > 0.5
-        wlo[g] = np.where(rev, -P[:, V_WMAX], P[:, V_WMIN])
-        whi[g] = P[:, V_WMAX]
+        wlo[g], whi[g] = np.array([_speed_limits(p) for p in P]).T
         active[g, :len(m)] = 1.0
         noisy[g] = [float(noise_sources(p)) for p in P]
         measured[g] = float(P[0, P_SENS] > 0.5)
@@ -326,12 +309,19 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
 _UNSUPPORTED: set[tuple[str, str]] = set()
 
 
+def probe_run(arrs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The first of these packed runs alone, with zero steps: running it compiles (or loads)
+    the kernel the runs need and simulates nothing."""
+    one = {k: v[:1].copy() for k, v in arrs.items()}
+    one["nsteps"][:] = 0
+    return one
+
+
 def lanes_compiled(arrs: dict[str, np.ndarray], law) -> bool:
     """True if the lane kernel for these packed runs' law and models is compiled in this
     process or in numba's disk cache (so running them on lanes costs no compilation). Reads
     numba's dispatcher cache (internal API): False where it cannot tell."""
-    one = {k: v[:1].copy() for k, v in arrs.items()}
-    args, _ = _kernel_args(one, law)
+    args, _ = _kernel_args(probe_run(arrs), law)
     try:
         sig = tuple(lanes_kernel.typeof_pyval(a) for a in args)
         if sig in lanes_kernel.overloads:
@@ -348,10 +338,8 @@ def lanes_supported(law, flown_key: str, arrs: dict[str, np.ndarray]) -> bool:
     key = (law.key, flown_key)
     if key in _UNSUPPORTED:
         return False
-    one = {k: v[:1].copy() for k, v in arrs.items()}
-    one["nsteps"][:] = 0
     try:
-        run_lane_groups(one, law)
+        run_lane_groups(probe_run(arrs), law)
     except Exception as exc:  # a numba typing or lowering error: the law's code
         from numba.core.errors import NumbaError
 
@@ -360,7 +348,7 @@ def lanes_supported(law, flown_key: str, arrs: dict[str, np.ndarray]) -> bool:
         _UNSUPPORTED.add(key)
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         warnings.warn(f"law {law.key!r}: not compiled for the lane engine ({first}); its "
-                      "runs use the scalar batch kernel", RuntimeWarning, stacklevel=3)
-        print(f"quadtrack: law {law.key!r} runs on the scalar batch kernel", file=sys.stderr)
+                      "runs use the scalar batch kernel (same results, slower)",
+                      RuntimeWarning, stacklevel=3)
         return False
     return True

@@ -21,6 +21,15 @@ from .rotors import squared_speeds_from_wrench_scalar, wrench_from_squared_speed
 
 
 @kernel
+def rotor_speed_limits(veh):
+    """(lowest, highest) rotor speed [rad/s] of the vehicle block ``veh``: [ω_min, ω_max],
+    or [−ω_max, ω_max] for reversible rotors (their ω² takes either sign)."""
+    if veh[V_REVERSIBLE] > 0.5:
+        return -veh[V_WMAX], veh[V_WMAX]
+    return veh[V_WMIN], veh[V_WMAX]
+
+
+@kernel
 def _rotor_speed(w2: float, reversible: bool, wmin: float, wmax: float):
     """(ω reported, ω² applied) of one rotor for a commanded ω² (see :func:`actuate`).
 

@@ -54,6 +54,7 @@ from ..validation import (
     require_positive,
     require_vector,
 )
+from .actuator import rotor_speed_limits
 from .allocation import ALLOCATION_MODES
 from .rotations import attitude_trig, euler_rates_t
 
@@ -128,11 +129,9 @@ class VehicleParams:
     @property
     def rotor_speed_range(self) -> tuple[float, float]:
         """(lowest, highest) rotor speed [rad/s]: [ω_min or 0, ω_max or ∞], or [−ω_max, ω_max]
-        for reversible rotors."""
-        hi = math.inf if self.omega_max is None else self.omega_max
-        if self.reversible_rotors:
-            return (-hi, hi)
-        return (0.0 if self.omega_min is None else self.omega_min, hi)
+        for reversible rotors (:func:`quadtrack.model.actuator.rotor_speed_limits`)."""
+        lo, hi = _speed_limits(self.to_array())
+        return float(lo), float(hi)
 
     @property
     def hover_rotor_speed(self) -> float:
@@ -156,7 +155,7 @@ class VehicleParams:
         a[V_WMAX] = np.inf if self.omega_max is None else self.omega_max
         a[V_REVERSIBLE] = 1.0 if self.reversible_rotors else 0.0
         a[V_ALLOC] = ALLOCATION_MODES[self.allocation]
-        lo, hi = self.rotor_speed_range
+        lo, hi = _speed_limits(a)
         a[V_S_LO], a[V_S_HI] = lo * abs(lo), hi * abs(hi)
         a[V_FEXT:V_FEXT + 3] = self.external_force
         return a
@@ -164,6 +163,9 @@ class VehicleParams:
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in fields(cls))
+
+
+_speed_limits = rotor_speed_limits.py_func  # the same source, in Python (no compilation)
 
 
 def plant_model_code(name: str) -> int:
