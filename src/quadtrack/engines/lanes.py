@@ -27,6 +27,7 @@ import warnings
 
 import numpy as np
 from numba import prange
+from numba.extending import overload
 
 from ..analysis import NACC, NSTAT, new_stats, record_sample
 from ..closedloop import MODE_FRESH, command_check, domain_check, loop_eval, sensor_read
@@ -38,7 +39,7 @@ from ..layout import (
     STOP_NONE,
 )
 from ..model.actuator import rotor_speed_limits
-from ..model.flown import Flown, noise_sources
+from ..model.flown import Flown, FlownType, noise_sources
 from ..model.noise_inputs import noise_refresh
 from ..references import reference_eval_call
 from .fixed_step import step_outcome
@@ -62,6 +63,20 @@ _sensor_read = lane_overload(sensor_read)
 _noise_refresh = lane_overload(noise_refresh)
 
 
+def sensors_flown(flown):  # pragma: no cover - compiled only
+    """True if ``flown`` flies sensor errors, as a compile-time constant."""
+
+
+@overload(sensors_flown, inline="always")
+def _sensors_flown(flown):
+    if isinstance(flown, FlownType):
+        on = flown.flown.sensors
+
+        def impl(flown):
+            return on
+        return impl
+
+
 @lane_kernel
 def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows, law,
                flown) -> None:
@@ -69,14 +84,28 @@ def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model
     W and produced wrench A). Flat struct-of-arrays: row j of lane l at j·L + l; ``rows``
     the state's length as a compile-time constant (:class:`~.lane_jit.LaneRows`). As
     fixed_step.rk4_step under continuous control: with ``measured`` the law gets the
-    sensor model's measurement XM of Xs (the lanes' noise samples in NZ)."""
+    sensor model's measurement XM of Xs (the lanes' noise samples in NZ).
+
+    Where the models fly sensors, the law always reads XM (a group without them gets an
+    exact copy of Xs: the same values, so the same numbers as the scalar engine's
+    unmeasured path), and XM is filled in a loop of its own: whether the law reads XM or
+    Xs is then known to the compiler, and XM is not written and read in the loop that
+    evaluates the closed loop (either kept that loop from vectorising with the
+    environment models on)."""
+    sensed = sensors_flown(flown)
+    if sensed:
+        for l in range(L):
+            x, xm = lane_column(Xs, l, rows), lane_column(XM, l, rows)
+            if measured:
+                _sensor_read(flown, x, lane_column(NZ, l), xm)
+            else:
+                for j in range(x.shape[0]):
+                    xm[j] = x[j]
     for l in range(L):
-        x, xm, nz = lane_column(Xs, l, rows), lane_column(XM, l, rows), lane_column(NZ, l)
-        if measured:
-            _sensor_read(flown, x, nz, xm)
-        _loop_eval(MODE_FRESH, t, x, xm, measured, x, ref, plant_model, lane_column(Pl, l),
-                   lane_column(Cl, l), O, nz, lane_column(U, l), lane_column(W, l),
-                   lane_column(A, l), lane_column(Kd, l, rows), law, flown)
+        x, xm = lane_column(Xs, l, rows), lane_column(XM, l, rows)
+        _loop_eval(MODE_FRESH, t, x, xm, sensed, x, ref, plant_model, lane_column(Pl, l),
+                   lane_column(Cl, l), O, lane_column(NZ, l), lane_column(U, l),
+                   lane_column(W, l), lane_column(A, l), lane_column(Kd, l, rows), law, flown)
 
 
 @lane_kernel
