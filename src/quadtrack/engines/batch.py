@@ -208,7 +208,7 @@ def _compile_law(arrs: dict[str, np.ndarray], law) -> None:
 #: Values of ``run_batch(engine=...)``.
 ENGINES = ("auto", "lanes", "scalar")
 #: Runs a batch must have for ``engine="auto"`` to compile a lane kernel it does not find in
-#: the cache (≈ 50 s once per law and set of models, against ≈ 10 s for the scalar kernel;
+#: the cache (≈ 30 s once per law and set of models; the lanes save ≈ 5 ms a paper run, so
 #: from ≈ 5,000 runs on it pays back within the batch, and every later batch is faster).
 LANES_COMPILE_RUNS = 5000
 #: Runs a lane group must have for ``engine="auto"`` to run it on the lane engine (a group
