@@ -270,8 +270,10 @@ def _flat(rows: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(rows.T).ravel()
 
 
-def _kernel_args(arrs: dict[str, np.ndarray], law) -> tuple[tuple, list[list[int]]]:
-    """(the arguments of :func:`lanes_kernel`, the runs of each group) for packed runs."""
+def _kernel_args(arrs: dict[str, np.ndarray], law
+                 ) -> tuple[tuple, tuple[np.ndarray, ...], list[list[int]]]:
+    """(the arguments of :func:`lanes_kernel`, the outputs among them: reason, t_end, acc,
+    stats, the runs of each group) for packed runs."""
     N, n = arrs["X0"].shape
     groups: dict[tuple, list[int]] = {}
     for k in range(N):
@@ -312,7 +314,7 @@ def _kernel_args(arrs: dict[str, np.ndarray], law) -> tuple[tuple, list[list[int
             arrs["plant_model"][first], Pl, Cl, arrs["O"][first], arrs["ref_kind"][first],
             arrs["RP"][first], LIMS, t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason,
             t_end, active, noisy, measured, LaneRows(n), law, Flown.union(arrs["P"]))
-    return args, lanes
+    return args, (reason, t_end, acc, S), lanes
 
 
 def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
@@ -321,9 +323,8 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
     :func:`group_key`, padded to whole groups (the padding lanes copy a run and are not
     reported), all groups in parallel."""
     N = arrs["X0"].shape[0]
-    args, lanes = _kernel_args(arrs, law)
+    args, (reason, t_end, acc, S), lanes = _kernel_args(arrs, law)
     lanes_kernel(*args)
-    acc, S, reason, t_end = args[17], args[18], args[19], args[20]
     out_reason = np.empty(N, dtype=np.int64)
     out_t = np.empty(N)
     out_acc = np.empty((N, 4, NACC))
@@ -350,7 +351,7 @@ def lanes_compiled(arrs: dict[str, np.ndarray], law) -> bool:
     """True if the lane kernel for these packed runs' law and models is compiled in this
     process or in numba's disk cache (so running them on lanes costs no compilation). Reads
     numba's dispatcher cache (internal API): False where it cannot tell."""
-    args, _ = _kernel_args(probe_run(arrs), law)
+    args, _, _ = _kernel_args(probe_run(arrs), law)
     try:
         sig = tuple(lanes_kernel.typeof_pyval(a) for a in args)
         if sig in lanes_kernel.overloads:
