@@ -187,3 +187,49 @@ def test_auto_uses_a_compiled_lane_kernel_and_does_not_compile_one_for_a_short_b
     monkeypatch.setattr(batch, "lanes_compiled", lambda arrs, law: False)
     run_batch(runs)
     assert not calls  # a short batch does not compile a lane kernel
+
+
+def test_lane_noise_draws_the_samples_of_refresh_noise():
+    """The lanes' vectorised draws (engines/lanes.lane_noise) are, sample by sample and
+    bit for bit, those model.noise_inputs.refresh_noise draws for one run: lanes with their
+    own seeds, hold intervals of 1 and 5 steps (Dryden) and 1 and 2 (100 / 500 Hz control),
+    motor noise on some, a lane without random inputs and padding lanes."""
+    import dataclasses
+
+    from quadtrack.engines import batch
+    from quadtrack.engines.lanes import _flat, lane_noise
+    from quadtrack.layout import NNZ
+    from quadtrack.model.flown import Flown, noise_sources
+    from quadtrack.model.motors import MotorModel
+    from quadtrack.model.noise_inputs import refresh_noise
+
+    base = load_scenario("conditions/dryden_moderate").with_(
+        sensors=load_scenario("conditions/sensor_noise").sensors)
+    runs = []
+    for k in range(9):
+        s = base.with_(seed=100 + k)
+        if k % 3 == 1:
+            s = s.with_(wind=dataclasses.replace(s.wind, noise_dt=5 * s.dt),
+                        control_rate=0.5 / s.dt)
+        if k % 2 == 1:
+            s = s.with_(motors=MotorModel(0.03, noise_std=20.0))
+        runs.append(s)
+    runs.append(load_scenario("paper"))  # no random input
+    P = batch.pack(runs)["P"]
+    idx = list(range(len(runs))) + [0] * (LANES - len(runs))
+    Pl = _flat(P[idx])
+    noisy = np.array([float(noise_sources(p)) for p in P[idx]])
+    active = np.zeros(LANES)
+    active[:len(runs)] = 1.0
+    assert noisy[:len(runs)].tolist() == [1.0] * 9 + [0.0]
+    NZ, TZ, F = np.zeros(NNZ * LANES), np.zeros(NNZ * LANES), np.zeros(5 * LANES)
+    nz = np.zeros((len(runs), NNZ))
+    for i in range(12):
+        lane_noise(i, Pl, NZ, TZ, F, noisy, active, Flown.union(P))
+        for r in range(len(runs)):
+            if noisy[r]:
+                refresh_noise(i, i == 0, P[r], nz[r])
+        got = NZ.reshape(NNZ, LANES).T
+        np.testing.assert_array_equal(got[:len(runs)], nz)
+        assert np.all(got[len(runs):] == 0.0)  # padding lanes draw nothing
+    assert np.count_nonzero(nz[:9, 15:19]) == 4 * 4  # the motor noise of the odd runs

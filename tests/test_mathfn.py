@@ -18,6 +18,12 @@ from quadtrack.mathfn import (
     REDUCTION_LIMIT,
     TANH_C,
     TANH_SMALL,
+    TINY,
+    bits_float,
+    cos_lanes,
+    float_bits,
+    log_lanes,
+    sin_lanes,
     sincos,
     sincos_lanes,
     tanh_lanes,
@@ -166,6 +172,64 @@ def test_sincos_lanes_matches_libm(x):
     assert abs(s - math.sin(x)) <= 2.3e-16 and abs(c - math.cos(x)) <= 2.3e-16
 
 
+@kernel(inline=False, cache=False)  # not cached: a test reads its machine code
+def _log_lanes_many(xs, out):
+    for i in range(xs.shape[0]):
+        out[i] = log_lanes(xs[i])
+
+
+def _log_ulps(xs: np.ndarray) -> np.ndarray:
+    out = np.empty_like(xs)
+    _log_lanes_many(xs, out)
+    ref = np.log(xs)
+    return np.abs(out - ref) / np.spacing(np.abs(ref))
+
+
+@pytest.mark.parametrize("lo, hi", [(0.5, 2.0), (np.sqrt(0.5) - 1e-3, np.sqrt(0.5) + 1e-3),
+                                    (1.0 - 1e-6, 1.0 + 1e-6), (1e-300, 1.0), (1.0, 1e300)])
+def test_log_lanes_within_one_ulp_of_libm(lo, hi):
+    """Measured ≤ 1 ulp, the bound of fdlibm's e_log.c (whose decomposition it uses)."""
+    rng = np.random.default_rng(13)
+    xs = np.exp(rng.uniform(np.log(lo), np.log(hi), 100_000))
+    assert _log_ulps(xs).max() <= 1.0
+
+
+@given(st.floats(min_value=0.0, exclude_min=True, allow_infinity=False))
+def test_log_lanes_matches_libm_everywhere(x):
+    # subnormals included (scaled by 2⁵⁴ first); near x = 1 ln x → 0 and 1 ulp is relative
+    assert _log_ulps(np.array([x]))[0] <= 1.0 or x == 1.0
+
+
+def test_log_lanes_edges_and_the_noise_range():
+    xs = np.array([1.0, 2.0, 0.5, TINY, np.nextafter(TINY, 0.0), 5e-324, 0.0, -0.0,
+                   math.inf, -1.0, -math.inf, math.nan, 2.0**-54, 1.0 - 2.0**-53])
+    out = np.empty_like(xs)
+    _log_lanes_many(xs, out)
+    assert out[0] == 0.0 and out[1] == math.log(2.0) and out[2] == -math.log(2.0)
+    np.testing.assert_allclose(out[3:6], np.log(xs[3:6]), rtol=2.3e-16)
+    assert out[6] == -math.inf and out[7] == -math.inf and out[8] == math.inf
+    assert np.all(np.isnan(out[9:12]))
+    # the ends of the Box–Muller uniforms u ∈ [2⁻⁵⁴, 1 − 2⁻⁵³]
+    np.testing.assert_allclose(out[12:], np.log(xs[12:]), rtol=2.3e-16)
+
+
+@kernel
+def _round_trip(x):
+    b = float_bits(x)
+    return b, bits_float(b)
+
+
+def test_float_bits_round_trip():
+    for x in (0.0, 1.0, -2.5, 5e-324, math.inf):
+        b, back = _round_trip(x)
+        assert b == int(np.float64(x).view(np.int64)) and back == x
+
+
+@given(st.floats(-1e5, 1e5, allow_nan=False))
+def test_sin_and_cos_lanes_are_sincos_lanes(x):
+    assert (sin_lanes(x), cos_lanes(x)) == sincos_lanes(x)
+
+
 def _has_avx2() -> bool:
     try:
         return " avx2" in open("/proc/cpuinfo").read()
@@ -180,6 +244,7 @@ def test_lane_loops_of_the_branch_free_functions_vectorise():
     xs = np.linspace(-3.0, 3.0, 64)
     _tanh_many(xs, np.empty_like(xs))
     _sincos_lanes_many(xs, np.empty_like(xs), np.empty_like(xs))
-    for f in (_tanh_many, _sincos_lanes_many):
+    _log_lanes_many(xs + 4.0, np.empty_like(xs))
+    for f in (_tanh_many, _sincos_lanes_many, _log_lanes_many):
         asm = "\n".join(f.inspect_asm().values())
         assert re.search(r"\bv(fmadd|mul|add|div)\w*pd\s+[^\n]*%[yz]mm", asm), f

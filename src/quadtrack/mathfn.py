@@ -23,12 +23,22 @@ quadrant chosen by selects and no libm fallback (equal to it for |x| < 1e5 but a
 ties of the rounding, NaN for non-finite x, less accurate beyond 1e5); :func:`tanh_lanes`
 is the Taylor series (16 terms) for |x| < 0.4 and (1 − e^(−2|x|))/(1 + e^(−2|x|)) above,
 with e^(−y) by Cody–Waite reduction (k ln 2, ln 2 split in two), a degree-13 Taylor
-polynomial and an exact scale 2^(−k) from an integer shift. Tests against libm:
-tests/test_mathfn.py."""
+polynomial and an exact scale 2^(−k) from an integer shift. :func:`log_lanes` (the
+Box–Muller logarithm of the noise samples) reads the exponent from the bits:
+x = 2^k m with m ∈ [√½, √2) (a bit cast and an integer shift), then
+ln m = f − f²/2 + s(f²/2 + R(s²)), f = m − 1, s = f/(2 + f), R the series of
+2 atanh(s)/s − 2 − 2s²/3·… to s²⁰ (the decomposition of fdlibm's e_log.c, Taylor
+coefficients; truncation < 1e-18 relative), and ln x = k ln 2 (ln 2 in two parts) + ln m;
+subnormal x scaled by 2⁵⁴ first, 0 → −inf, x < 0 or NaN → NaN, +inf → +inf, all by
+selects. Tests against libm: tests/test_mathfn.py."""
 
 from __future__ import annotations
 
 import math
+
+from llvmlite import ir
+from numba import types as nbtypes
+from numba.extending import intrinsic
 
 from .jit import kernel
 
@@ -155,3 +165,70 @@ def tanh_lanes(x: float) -> float:
     big = big if x > 0.0 else -big
     t = small if a < TANH_SMALL else big
     return t if x == x else x
+
+
+@kernel(inline=True)
+def cos_lanes(x: float) -> float:
+    """cos x without branches (:func:`sincos_lanes`'s cosine)."""
+    return sincos_lanes(x)[1]
+
+
+@kernel(inline=True)
+def sin_lanes(x: float) -> float:
+    """sin x without branches (:func:`sincos_lanes`'s sine)."""
+    return sincos_lanes(x)[0]
+
+
+@intrinsic
+def float_bits(typingctx, x):
+    """The IEEE-754 bits of a float64 as an int64 (a bit cast: no conversion, no call)."""
+    if not isinstance(x, nbtypes.Float) or x.bitwidth != 64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+    return nbtypes.int64(x), codegen
+
+
+@intrinsic
+def bits_float(typingctx, b):
+    """The float64 whose IEEE-754 bits are the int64 ``b`` (the inverse of :func:`float_bits`)."""
+    if not isinstance(b, nbtypes.Integer) or b.bitwidth != 64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+    return nbtypes.float64(b), codegen
+
+
+#: bits of √½: x − this, shifted right by 52, is k of x = 2^k m with m ∈ [√½, √2)
+SQRT_HALF_BITS = 0x3FE6A09E667F3BCD
+#: smallest positive normal float64; below it log_lanes scales x by 2⁵⁴ first
+TINY = 2.2250738585072014e-308
+TWO54 = 2.0**54
+#: 2/(2j + 1), j = 10 … 1 (Horner order): R(z) = Σ_j 2 z^j/(2j + 1), z = s², |s| ≤ 0.1716
+LOG_C = tuple(2.0 / (2 * j + 1) for j in range(10, 0, -1))
+
+
+@kernel(inline=True)
+def log_lanes(x: float) -> float:
+    """ln x without branches or calls (see the module docstring): within 1 ulp of libm for
+    positive finite x (tests), −inf at 0, NaN below 0 and for NaN, +inf at +inf."""
+    sub = x < TINY
+    xs = x * TWO54 if sub else x
+    b = float_bits(xs)
+    e = (b - SQRT_HALF_BITS) >> 52
+    m = bits_float(b - (e << 52))
+    k = float(e) - (54.0 if sub else 0.0)
+    f = m - 1.0
+    s = f / (2.0 + f)
+    z = s * s
+    c10, c9, c8, c7, c6, c5, c4, c3, c2, c1 = LOG_C
+    p = ((((((((c10 * z + c9) * z + c8) * z + c7) * z + c6) * z + c5) * z + c4) * z + c3)
+         * z + c2) * z + c1
+    r = z * p
+    hfsq = 0.5 * f * f
+    out = k * LN2_HI - ((hfsq - (s * (hfsq + r) + k * LN2_LO)) - f)
+    out = -math.inf if x == 0.0 else out
+    out = x if x > 1.7976931348623157e308 else out  # +inf
+    return out if x >= 0.0 else math.nan  # x < 0 and NaN

@@ -15,7 +15,7 @@ status and metrics and stops being accepted) and the group ends when its last ru
 Differences from the scalar engine are round-off: tanh within 3 ulp of libm, the
 compiler's FMA contraction in vector form (measured ≤ 4.2e-13 relative on the metrics, tests
 in tests/test_lanes.py). Random inputs (Dryden turbulence, sensor and motor noise) are the
-same counter-based samples, drawn per lane when rk4_loop draws them. What it runs:
+same counter-based samples, drawn when rk4_loop draws them (:func:`lane_noise`). What it runs:
 continuous control (no zero-order hold) on the compiled RK4 engine with a compiled law;
 :func:`lane_eligible` says so for one scenario, and :func:`quadtrack.engines.run_batch`
 sends the rest to the scalar batch kernel.
@@ -35,12 +35,15 @@ from ..controllers.registry import law_held
 from ..jit import kernel
 from ..layout import (
     NNZ,
+    NZ_DRY,
+    NZ_MOT,
+    NZ_SENS,
     P_SENS,
     STOP_NONE,
 )
 from ..model.actuator import rotor_speed_limits
-from ..model.flown import Flown, FlownType, noise_sources
-from ..model.noise_inputs import noise_refresh
+from ..model.flown import Flown, FlownType, has_motor_noise, has_sensors, noise_sources
+from ..model.noise_inputs import draw_dryden, draw_motors, draw_sensors, noise_due
 from ..references import reference_eval_call
 from .fixed_step import step_outcome
 from .lane_jit import (
@@ -60,7 +63,12 @@ _loop_eval = lane_variant(loop_eval)
 _domain_check = lane_variant(domain_check)
 _command_check = lane_variant(command_check)
 _sensor_read = lane_overload(sensor_read)
-_noise_refresh = lane_overload(noise_refresh)
+_noise_due = lane_variant(noise_due)
+_has_sensors = lane_variant(has_sensors)
+_has_motor_noise = lane_variant(has_motor_noise)
+_draw_dryden = lane_variant(draw_dryden)
+_draw_sensors = lane_variant(draw_sensors)
+_draw_motors = lane_variant(draw_motors)
 
 
 def sensors_flown(flown):  # pragma: no cover - compiled only
@@ -108,6 +116,68 @@ def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model
                    lane_column(W, l), lane_column(A, l), lane_column(Kd, l, rows), law, flown)
 
 
+def noise_block(flown, i, Pl, NZ, TZ, F, noisy, active):  # pragma: no cover - compiled only
+    """:func:`_noise_block`'s stub: nothing where ``flown`` flies no random input."""
+
+
+@overload(noise_block, inline="always")
+def _noise_block(flown, i, Pl, NZ, TZ, F, noisy, active):
+    if not isinstance(flown, FlownType):
+        return None
+    if not flown.flown.noise:
+        def nothing(flown, i, Pl, NZ, TZ, F, noisy, active):
+            pass
+        return nothing
+
+    def impl(flown, i, Pl, NZ, TZ, F, noisy, active):
+        # which lanes start a hold interval now, and the sample indices (integer work)
+        any_w = any_s = any_m = False
+        for l in range(L):
+            P = lane_column(Pl, l)
+            dry, kw, tick, k = _noise_due(i, i == 0, P)
+            on = noisy[l] > 0.5 and active[l] > 0.5
+            F[l] = 1.0 if on and dry else 0.0
+            F[L + l] = float(kw)
+            F[2 * L + l] = 1.0 if on and tick and _has_sensors(P) else 0.0
+            F[3 * L + l] = 1.0 if on and tick and _has_motor_noise(P) else 0.0
+            F[4 * L + l] = float(k)
+            any_w = any_w or F[l] > 0.5
+            any_s = any_s or F[2 * L + l] > 0.5
+            any_m = any_m or F[3 * L + l] > 0.5
+        # the samples of every lane, drawn branch-free (vectorised), kept where due
+        if any_w:
+            for l in range(L):
+                _draw_dryden(lane_column(Pl, l), int(F[L + l]), lane_column(TZ, l))
+            _keep(NZ, TZ, F[0:L], NZ_DRY, NZ_DRY + 3)
+        if any_s:
+            for l in range(L):
+                _draw_sensors(lane_column(Pl, l), int(F[4 * L + l]), lane_column(TZ, l))
+            _keep(NZ, TZ, F[2 * L:3 * L], NZ_SENS, NZ_SENS + 12)
+        if any_m:
+            for l in range(L):
+                _draw_motors(lane_column(Pl, l), int(F[4 * L + l]), lane_column(TZ, l))
+            _keep(NZ, TZ, F[3 * L:4 * L], NZ_MOT, NZ_MOT + 4)
+    return impl
+
+
+@lane_kernel(inline="always")
+def _keep(NZ, TZ, due, j0, j1) -> None:
+    """Rows j0 … j1 − 1 of NZ from TZ in the lanes where ``due``."""
+    for j in range(j0, j1):
+        for l in range(L):
+            NZ[j * L + l] = TZ[j * L + l] if due[l] > 0.5 else NZ[j * L + l]
+
+
+@lane_kernel
+def lane_noise(i, Pl, NZ, TZ, F, noisy, active, flown) -> None:
+    """The lanes' random inputs whose hold interval starts at step i into NZ, as
+    :func:`~quadtrack.model.noise_inputs.refresh_noise` fills a run's: the due flags and
+    sample indices lane by lane, then each input's samples for every lane in one loop the
+    compiler vectorises (the lane variants' logarithm and cosine are branch-free; a lane
+    not due keeps its sample). TZ (NNZ·L) and F (5·L) are scratch."""
+    noise_block(flown, i, Pl, NZ, TZ, F, noisy, active)
+
+
 @lane_kernel
 def _axpy(X, K, a, out) -> None:
     for i in range(X.shape[0]):
@@ -152,8 +222,9 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
     scratch. Writes
     reason, t_end (L,), acc (L, 4, NACC) and S (L, NSTAT) (initialised by the caller), and
     ``active`` (L,): 1 for a lane to run, 0 for a padding lane (its outputs are untouched).
-    ``noisy`` (L,): 1 for a lane with random inputs (its samples are drawn every step as
-    rk4_loop draws them); ``measured``: the group's controllers read a sensor model.
+    ``noisy`` (L,): 1 for a lane with random inputs (its samples are drawn when
+    rk4_loop draws them, :func:`lane_noise`); ``measured``: the group's controllers read a
+    sensor model.
     """
     nL = X.shape[0]
     n = nL // L
@@ -170,6 +241,8 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
     xl, ul, wl = Wk[o:o + n], Wk[o + n:o + n + 4], Wk[o + n + 4:o + n + 8]
     NZ = Wk[o + n + 8:o + n + 8 + NNZ * L]  # the lanes' noise samples (zeros without)
     o += n + 8 + NNZ * L
+    TZ, F = Wk[o:o + NNZ * L], Wk[o + NNZ * L:o + (NNZ + 5) * L]  # lane_noise's scratch
+    o += (NNZ + 5) * L
     ref = Wk[o:o + 20].reshape((4, 5))
     ref_h = Wk[o + 20:o + 40].reshape((4, 5))
     ref_n = Wk[o + 40:o + 60].reshape((4, 5))
@@ -186,10 +259,8 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
     while left > 0:
         t = i * dt
         t_next = (i + 1) * dt
-        if any_noisy:  # the samples whose hold interval starts now (per lane, not vectorised)
-            for l in range(L):
-                if noisy[l] > 0.5 and active[l] > 0.5:
-                    _noise_refresh(flown, i, i == 0, lane_column(Pl, l), lane_column(NZ, l))
+        if any_noisy:  # the samples whose hold interval starts now
+            lane_noise(i, Pl, NZ, TZ, F, noisy, active, flown)
         reference_eval_call(ref_kind, RP, t, ref)
         lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows, law,
                    flown)
@@ -234,7 +305,7 @@ _PAD = 72  # doubles between the workspace's state-sized buffers
 
 def workspace_size(n: int) -> int:
     """Doubles of a group's workspace for a state of n entries (see :func:`lane_loop`)."""
-    return 7 * (n * L + _PAD) + 24 * L + n + 8 + NNZ * L + 60
+    return 7 * (n * L + _PAD) + 24 * L + n + 8 + (2 * NNZ + 5) * L + 60
 
 
 @kernel(parallel=True)

@@ -51,12 +51,23 @@ def has_sensors(P) -> bool:
 
 
 @kernel
+def has_dryden(P) -> bool:
+    """The run's wind has Dryden turbulence (forcing drawn every hold interval)."""
+    return P[P_WIND] > 0.5 and P[P_WIND + 1 + D_ON] > 0.5
+
+
+@kernel
+def has_motor_noise(P) -> bool:
+    """The run's lagged motors get command noise (σ > 0)."""
+    return P[P_MOT] > 0.5 and P[P_MOT + 2] > 0.0
+
+
+@kernel
 def noise_sources(P) -> bool:
     """True if the run has any random input (turbulence, sensor errors, motor noise)."""
     if P.shape[0] <= P_STEPS:
         return False
-    dryden = P[P_WIND] > 0.5 and P[P_WIND + 1 + D_ON] > 0.5
-    return dryden or P[P_SENS] > 0.5 or (P[P_MOT] > 0.5 and P[P_MOT + 2] > 0.0)
+    return has_dryden(P) or has_sensors(P) or has_motor_noise(P)
 
 
 @dataclass(frozen=True)

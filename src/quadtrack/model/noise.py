@@ -20,11 +20,11 @@ index) gives one standard normal sample independent of its neighbours;
 :func:`normal_pair` returns the sine too (the two are independent standard normals),
 which the sensors use for two channels at one tick, at half the cost. All integer
 arithmetic is uint64 and wraps modulo 2⁶⁴; negative indices are valid (two's
-complement). No branches: the kernels vectorise when called in a loop. :func:`normal`'s
-cosine is libm's (it is inlined into a dozen places, and a dozen inlined copies of the
-polynomial cost seconds of compile time); :func:`normal_pair` takes its sine and cosine
-from one inline :func:`quadtrack.mathfn.sincos` (it lives in one real call, the sensors'
-``pair_error``, which runs every control period).
+complement). No branches and no libm call: the logarithm and the cosine are
+:func:`quadtrack.mathfn.log_lanes` and :func:`~quadtrack.mathfn.sincos_lanes` (within 1 ulp
+of libm), in every engine, so a loop over runs vectorises and the lane engine draws bit for
+bit the samples of the scalar engines (a run whose closed loop is unstable amplifies even a
+1-ulp difference; tests/test_lanes.py).
 
 White noise. :func:`white_noise_sample` holds the normal sample of index
 ⌊t/Δ⌋ over [kΔ, (k+1)Δ) scaled by 1/√Δ. This piecewise-constant signal approximates
@@ -54,7 +54,7 @@ import math
 import numpy as np
 
 from ..jit import kernel
-from ..mathfn import sincos
+from ..mathfn import cos_lanes, log_lanes, sincos_lanes
 from ..validation import ConfigError
 
 #: first channel of the Dryden turbulence forcing (u, v, w: channels 0, 1, 2)
@@ -126,7 +126,7 @@ def normal(seed: int, channel: int, index: int) -> float:
     """Standard normal sample of (seed, channel, index): Box–Muller, cosine branch."""
     z1, z2 = hash_words(seed, channel, index)
     u1 = to_unit_open(z1)
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(_TWO_PI * to_unit_open(z2))
+    return math.sqrt(-2.0 * log_lanes(u1)) * cos_lanes(_TWO_PI * to_unit_open(z2))
 
 
 @kernel
@@ -135,8 +135,8 @@ def normal_pair(seed: int, channel: int, index: int):
     √(−2 ln u1)·sin 2πu2), independent standard normals (the first is
     :func:`normal`). For two channels at one index, at the cost of one logarithm."""
     z1, z2 = hash_words(seed, channel, index)
-    r = math.sqrt(-2.0 * math.log(to_unit_open(z1)))
-    s, c = sincos(_TWO_PI * to_unit_open(z2))  # one inline reduction for both
+    r = math.sqrt(-2.0 * log_lanes(to_unit_open(z1)))
+    s, c = sincos_lanes(_TWO_PI * to_unit_open(z2))  # one reduction for both
     return r * c, r * s
 
 

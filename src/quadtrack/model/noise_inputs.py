@@ -12,36 +12,72 @@ adaptive engine between two interval boundaries, see exactly the same samples.
 from __future__ import annotations
 
 from ..jit import compiled_overload, kernel
-from ..layout import NNZ, NZ_DRY, NZ_MOT, NZ_SENS, P_MOT, P_SENS, P_STEPS, P_WIND
-from .flown import FlownType, noise_sources  # noqa: F401  (noise_sources: re-exported)
+from ..layout import NNZ, NZ_DRY, NZ_MOT, NZ_SENS, P_SENS, P_STEPS, P_WIND
+from .flown import (
+    FlownType,
+    has_dryden,
+    has_motor_noise,
+    has_sensors,
+    noise_sources,  # noqa: F401  (re-exported)
+)
 from .noise import normal
 from .sensors import NSENSOR, measurement_error
-from .wind import D_ON, D_SEED, NWIND, dryden_noise_at_index
+from .wind import D_SEED, NWIND, dryden_noise_at_index
 
 #: Noise channels of the motor-command noise (one per rotor).
 CHANNEL_MOTORS = 32
 
 
 @kernel
+def noise_due(i, force, P):
+    """Which random inputs start a hold interval at step i (every one with ``force``: the
+    first step of a segment or of an adaptive interval), and their sample indices:
+    (Dryden due, its interval k_w, control-tick inputs due, the tick k)."""
+    wind_steps, sens_steps = int(P[P_STEPS]), int(P[P_STEPS + 1])
+    dry = has_dryden(P) and (force or i % wind_steps == 0)
+    tick = force or i % sens_steps == 0
+    return dry, i // wind_steps if dry else 0, tick, i // sens_steps if tick else 0
+
+
+@kernel
+def draw_dryden(P, k, nz) -> None:
+    """The Dryden forcing of hold interval k into nz."""
+    wp = P[P_WIND + 1:P_WIND + 1 + NWIND]
+    # literal indices into a slice: in the lane variant (nz a lane column, numba-inlined) a
+    # store at a computed constant index such as nz[NZ_DRY + 1] was lost (measured)
+    out = nz[NZ_DRY:NZ_DRY + 3]
+    out[0], out[1], out[2] = dryden_noise_at_index(int(wp[D_SEED]), k, wp)
+
+
+@kernel
+def draw_sensors(P, k, nz) -> None:
+    """The sensor errors of control tick k into nz."""
+    out = nz[NZ_SENS:NZ_SENS + 12]  # unpacked at literal indices: no switch over a tuple
+    (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], out[9], out[10],
+     out[11]) = measurement_error(P[P_SENS + 1:P_SENS + 1 + NSENSOR], k)
+
+
+@kernel
+def draw_motors(P, k, nz) -> None:
+    """The motor-command noise of control tick k into nz."""
+    seed = int(P[P_STEPS + 2])
+    o = k - k  # a run-time 0: literal channels would compile normal() four times
+    for j in range(4):
+        nz[NZ_MOT + j] = normal(seed, CHANNEL_MOTORS + o + j, k)
+
+
+@kernel
 def refresh_noise(i, force, P, nz) -> None:
     """Samples of step i (t = i·dt) into nz where their hold interval starts at step i (or
     always with ``force``: the first step of a segment or of an adaptive interval)."""
-    wind_steps, sens_steps = int(P[P_STEPS]), int(P[P_STEPS + 1])
-    if P[P_WIND] > 0.5 and P[P_WIND + 1 + D_ON] > 0.5 and (force or i % wind_steps == 0):
-        wp = P[P_WIND + 1:P_WIND + 1 + NWIND]
-        nz[NZ_DRY], nz[NZ_DRY + 1], nz[NZ_DRY + 2] = dryden_noise_at_index(
-            int(wp[D_SEED]), i // wind_steps, wp)
-    if force or i % sens_steps == 0:
-        k = i // sens_steps
-        if P[P_SENS] > 0.5:
-            err = measurement_error(P[P_SENS + 1:P_SENS + 1 + NSENSOR], k)
-            for j in range(12):
-                nz[NZ_SENS + j] = err[j]
-        if P[P_MOT] > 0.5 and P[P_MOT + 2] > 0.0:
-            seed = int(P[P_STEPS + 2])
-            o = k - k  # a run-time 0: literal channels would compile normal() four times
-            for j in range(4):
-                nz[NZ_MOT + j] = normal(seed, CHANNEL_MOTORS + o + j, k)
+    dry, kw, tick, k = noise_due(i, force, P)
+    if dry:
+        draw_dryden(P, kw, nz)
+    if tick:
+        if has_sensors(P):
+            draw_sensors(P, k, nz)
+        if has_motor_noise(P):
+            draw_motors(P, k, nz)
 
 
 def noise_refresh(flown, i, force, P, nz) -> None:  # pragma: no cover
