@@ -29,6 +29,33 @@ from quadtrack.validation import ConfigError
 EVENTS = ("settling_time", "rotor_saturation_time")
 
 
+#: a global index offset, as the model's layout constants are
+G_TEST = 3
+
+
+def test_stores_into_a_lane_column_are_kept():
+    """A numba-inlined store into a lane column at a computed constant index, the column
+    variable's last use: numba's dead-code elimination dropped it (no write at all) until
+    lane_jit closed the alias analysis over the arguments' aliases."""
+    from numba import njit
+
+    from quadtrack.engines.lane_jit import lane_column
+
+    @njit(inline="always")
+    def store(col):
+        col[G_TEST + 1] = 2.0
+
+    @njit(_nrt=False)
+    def run(buf):
+        for lane in range(LANES):
+            store(lane_column(buf, lane))
+
+    buf = np.zeros(8 * LANES)
+    run(buf)
+    np.testing.assert_array_equal(buf.reshape(8, LANES)[G_TEST + 1], 2.0)
+    assert np.count_nonzero(buf) == LANES
+
+
 def _jitter(base, n: int, seed: int, dpos: float = 1.5, deul: float = 0.15,
             duration: float = 8.0) -> list:
     rng = np.random.default_rng(seed)

@@ -32,7 +32,7 @@ import types
 
 from numba import njit
 from numba import types as nbtypes
-from numba.core import cgutils
+from numba.core import cgutils, ir_utils
 from numba.core.registry import CPUDispatcher
 from numba.extending import (
     NativeValue,
@@ -170,6 +170,38 @@ def _lane_column(arr, col, rows=None):
         def impl(arr, col, rows=None):
             return _make_column(arr, col, 0, arr.shape[0] // LANES)
     return impl
+
+
+def _column_alias(lhs, args, alias_map, arg_aliases) -> None:
+    """numba's alias analysis: a lane column (``lane_column``, ``_make_column``) aliases its
+    buffer, args[0]."""
+    ir_utils._add_alias(lhs, args[0].name, alias_map, arg_aliases)
+
+
+for _fn in ("lane_column", "_make_column"):
+    ir_utils.alias_func_extensions[(_fn, __name__)] = _column_alias
+
+_find_aliases = ir_utils.find_potential_aliases
+
+
+def _find_aliases_closed(blocks, args, typemap, func_ir, alias_map=None, arg_aliases=None):
+    """numba's ``find_potential_aliases`` with the aliases of the arguments closed over the
+    alias map. numba's dead-code elimination drops a ``setitem`` whose target is dead after
+    it unless the target is an argument's alias; its analysis adds ``b`` to the arguments'
+    aliases for ``b = a`` only if it has seen ``a`` become one already, so after numba-level
+    inlining (every lane variant) a store into a lane column as the column variable's last
+    use (``nz[NZ_DRY + 1] = v`` at the end of a function) was dropped — silently, measured,
+    tests/test_lanes.py::test_stores_into_a_lane_column_are_kept. More aliases only keep
+    more statements."""
+    am, aa = _find_aliases(blocks, args, typemap, func_ir, alias_map, arg_aliases)
+    for v in list(aa):
+        aa |= am.get(v, set())
+    return am, aa
+
+
+if not getattr(ir_utils.find_potential_aliases, "quadtrack_closed", False):
+    _find_aliases_closed.quadtrack_closed = True  # type: ignore[attr-defined]
+    ir_utils.find_potential_aliases = _find_aliases_closed
 
 
 @overload(operator.getitem)

@@ -43,8 +43,6 @@ def noise_due(i, force, P):
 def draw_dryden(P, k, nz) -> None:
     """The Dryden forcing of hold interval k into nz."""
     wp = P[P_WIND + 1:P_WIND + 1 + NWIND]
-    # literal indices into a slice: in the lane variant (nz a lane column, numba-inlined) a
-    # store at a computed constant index such as nz[NZ_DRY + 1] was lost (measured)
     out = nz[NZ_DRY:NZ_DRY + 3]
     out[0], out[1], out[2] = dryden_noise_at_index(int(wp[D_SEED]), k, wp)
 
