@@ -23,7 +23,6 @@ from quadtrack.mathfn import (
     cos_lanes,
     float_bits,
     log_lanes,
-    sin_lanes,
     sincos,
     sincos_lanes,
     tanh_lanes,
@@ -226,8 +225,8 @@ def test_float_bits_round_trip():
 
 
 @given(st.floats(-1e5, 1e5, allow_nan=False))
-def test_sin_and_cos_lanes_are_sincos_lanes(x):
-    assert (sin_lanes(x), cos_lanes(x)) == sincos_lanes(x)
+def test_cos_lanes_is_the_cosine_of_sincos_lanes(x):
+    assert cos_lanes(x) == sincos_lanes(x)[1]
 
 
 def _has_avx2() -> bool:

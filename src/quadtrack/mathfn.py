@@ -26,9 +26,10 @@ with e^(−y) by Cody–Waite reduction (k ln 2, ln 2 split in two), a degree-13
 polynomial and an exact scale 2^(−k) from an integer shift. :func:`log_lanes` (the
 Box–Muller logarithm of the noise samples) reads the exponent from the bits:
 x = 2^k m with m ∈ [√½, √2) (a bit cast and an integer shift), then
-ln m = f − f²/2 + s(f²/2 + R(s²)), f = m − 1, s = f/(2 + f), R the series of
-2 atanh(s)/s − 2 − 2s²/3·… to s²⁰ (the decomposition of fdlibm's e_log.c, Taylor
-coefficients; truncation < 1e-18 relative), and ln x = k ln 2 (ln 2 in two parts) + ln m;
+ln m = 2 atanh s = f − f²/2 + s(f²/2 + R(s²)) with f = m − 1, s = f/(2 + f) and
+R(z) = Σ_{j=1…10} 2z^j/(2j + 1) (the decomposition of fdlibm's e_log.c with Taylor
+coefficients; |s| ≤ 0.172, truncation < 1e-18 relative), and ln x = k ln 2 (ln 2 in two
+parts) + ln m;
 subnormal x scaled by 2⁵⁴ first, 0 → −inf, x < 0 or NaN → NaN, +inf → +inf, all by
 selects. Tests against libm: tests/test_mathfn.py."""
 
@@ -171,12 +172,6 @@ def tanh_lanes(x: float) -> float:
 def cos_lanes(x: float) -> float:
     """cos x without branches (:func:`sincos_lanes`'s cosine)."""
     return sincos_lanes(x)[1]
-
-
-@kernel(inline=True)
-def sin_lanes(x: float) -> float:
-    """sin x without branches (:func:`sincos_lanes`'s sine)."""
-    return sincos_lanes(x)[0]
 
 
 @intrinsic
