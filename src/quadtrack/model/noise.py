@@ -23,8 +23,8 @@ arithmetic is uint64 and wraps modulo 2⁶⁴; negative indices are valid (two's
 complement). No branches and no libm call: the logarithm and the cosine are
 :func:`quadtrack.mathfn.log_lanes` and :func:`~quadtrack.mathfn.sincos_lanes` (within 1 ulp
 of libm), in every engine, so a loop over runs vectorises and the lane engine draws bit for
-bit the samples of the scalar engines (a run whose closed loop is unstable amplifies even a
-1-ulp difference; tests/test_lanes.py).
+bit the samples of the scalar engines (tests/test_lanes.py): a run that diverges would
+amplify even a 1-ulp difference of its inputs.
 
 White noise. :func:`white_noise_sample` holds the normal sample of index
 ⌊t/Δ⌋ over [kΔ, (k+1)Δ) scaled by 1/√Δ. This piecewise-constant signal approximates
