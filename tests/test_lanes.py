@@ -219,13 +219,13 @@ def test_auto_uses_a_compiled_lane_kernel_and_does_not_compile_one_for_a_short_b
 def test_lane_noise_draws_the_samples_of_refresh_noise():
     """The lanes' vectorised draws (engines/lanes.lane_noise) are, sample by sample and
     bit for bit, those model.noise_inputs.refresh_noise draws for one run: lanes with their
-    own seeds, hold intervals of 1 and 5 steps (Dryden) and 1 and 2 (100 / 500 Hz control),
+    own seeds, hold intervals of 1 and 5 steps (Dryden) and 1 and 2 (1,000 / 500 Hz control),
     motor noise on some, a lane without random inputs and padding lanes."""
     import dataclasses
 
     from quadtrack.engines import batch
     from quadtrack.engines.lanes import _flat, lane_noise
-    from quadtrack.layout import NNZ
+    from quadtrack.layout import NNZ, NZ_MOT
     from quadtrack.model.flown import Flown, noise_sources
     from quadtrack.model.motors import MotorModel
     from quadtrack.model.noise_inputs import refresh_noise
@@ -259,4 +259,4 @@ def test_lane_noise_draws_the_samples_of_refresh_noise():
         got = NZ.reshape(NNZ, LANES).T
         np.testing.assert_array_equal(got[:len(runs)], nz)
         assert np.all(got[len(runs):] == 0.0)  # padding lanes draw nothing
-    assert np.count_nonzero(nz[:9, 15:19]) == 4 * 4  # the motor noise of the odd runs
+    assert np.count_nonzero(nz[:9, NZ_MOT:NZ_MOT + 4]) == 4 * 4  # the odd runs' motor noise
