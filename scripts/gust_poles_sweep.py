@@ -1,13 +1,15 @@
 """Sweep the poles of ``GUST_POLES`` against moderate Dryden turbulence alone and with every
-mismatch at once (docs/disturbance-rejection.md §5): is there a pole set of the paper's law
-with the observer of order 3 that keeps the circle's last-10-s error below 5 cm in both?
+mismatch at once (docs/disturbance-rejection.md §5): which pole sets of the paper's law keep
+the circle's last-10-s error below 5 cm in both, on every corner of the mismatch?
 
-Each pole set: the observer's triple pole, the planar and estimator poles of ``GUST_POLES``
-scaled; each case over seeds 0-2, the worst shown in metres (``stop`` for a run that did not
-settle or stopped, the metric of ``scripts/rejection_numbers.py``).
+Each pole set: the observer's pole (``--order`` times), the planar, estimator and altitude
+poles of ``GUST_POLES`` scaled; each case over ``--seeds`` seeds, the worst shown in metres
+(``stop`` for a run that did not settle or stopped, the metric of
+``scripts/rejection_numbers.py``). "All at once" is ±20 % mass, ±30 % inertia (the four
+corners, mass sign first), 30 ms motor lag, 10 ms delay and the turbulence. Two processes.
 
-    python scripts/gust_poles_sweep.py                       # the grid of the doc
-    python scripts/gust_poles_sweep.py --observer -10 --planar 1 --estimator 1
+    python scripts/gust_poles_sweep.py                    # around GUST_POLES (about 3 min)
+    python scripts/gust_poles_sweep.py --order 3 --observer -10 --planar 1 --estimator 1
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import argparse
 import itertools
 import math
 import sys
+from multiprocessing import Pool
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -25,7 +28,8 @@ from rejection_numbers import CIRCLE, dryden, everything
 import quadtrack as qt
 from quadtrack.controllers.paper import GUST_POLES
 
-SEEDS = range(3)
+#: the mismatch corners: (mass factor, inertia factor)
+CORNERS = ((1.2, 1.3), (0.8, 0.7), (1.2, 0.7), (0.8, 1.3))
 
 
 def error(sc: qt.Scenario) -> float:
@@ -35,15 +39,16 @@ def error(sc: qt.Scenario) -> float:
     return e if m["outcome"] == "settled" and math.isfinite(e) else math.inf
 
 
-def controller(observer: float, planar: float, estimator: float) -> qt.PaperController:
-    """``GUST_POLES`` with the observer at ``observer`` (triple) and the planar and estimator
-    poles scaled by ``planar`` and ``estimator``."""
-    g = dict(GUST_POLES)
-    g["planar_observer"] = (observer,) * 3
-    g["planar_integral"] = tuple(planar * p for p in GUST_POLES["planar_integral"])
-    g["estimator"] = tuple(estimator * p for p in GUST_POLES["estimator"])
+def controller(observer: float, planar: float, estimator: float, altitude: float = 1.0,
+               order: int = 2) -> qt.PaperController:
+    """``GUST_POLES`` with the observer of ``order`` at ``observer`` (a multiple pole) and the
+    planar, estimator and altitude poles scaled by ``planar``, ``estimator``, ``altitude``."""
+    g = {k: tuple(s * p for p in GUST_POLES[k]) for k, s in
+         (("altitude_integral", altitude), ("planar_integral", planar),
+          ("estimator", estimator))}
+    g["planar_observer"] = (observer,) * order
     return qt.PaperController(gains=qt.PaperGains.from_poles(**g),
-                              options=qt.PaperOptions.robust(observer_order=3))
+                              options=qt.PaperOptions.robust(observer_order=order))
 
 
 def cell(values: list[float]) -> str:
@@ -51,20 +56,33 @@ def cell(values: list[float]) -> str:
     return "stop" if not math.isfinite(worst) else f"{worst:.3f}"
 
 
+def _row(job: tuple[tuple[float, float, float, float], int, int]) -> str:
+    (obs, pl, est, alt), order, seeds = job
+    base = CIRCLE.with_(controller=controller(obs, pl, est, alt, order))
+    cases = [[dryden(k) for k in range(seeds)]]
+    cases += [[everything(a, b, k) for k in range(seeds)] for a, b in CORNERS]
+    cells = [cell([error(f(base)) for f in fs]) for fs in cases]
+    return f"| {obs:g} | {pl:g} | {est:g} | {alt:g} | " + " | ".join(cells) + " |"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--observer", type=float, nargs="+", default=[-6, -8, -10, -13, -16])
-    ap.add_argument("--planar", type=float, nargs="+", default=[0.7, 1.0, 1.3, 1.6])
-    ap.add_argument("--estimator", type=float, nargs="+", default=[0.7, 1.0, 1.5])
+    ap.add_argument("--order", type=int, default=2, choices=(1, 2, 3))
+    ap.add_argument("--observer", type=float, nargs="+", default=[-4.0, -5.0, -6.0])
+    ap.add_argument("--planar", type=float, nargs="+", default=[0.9, 1.0, 1.1])
+    ap.add_argument("--estimator", type=float, nargs="+", default=[0.8, 1.0, 1.2])
+    ap.add_argument("--altitude", type=float, nargs="+", default=[0.8, 1.0, 1.5])
+    ap.add_argument("--seeds", type=int, default=6)
     args = ap.parse_args(argv)
-    print("| observer | planar × | estimator × | Dryden | all at once + | all at once − |")
-    print("|---|---|---|---|---|---|")
-    for obs, pl, est in itertools.product(args.observer, args.planar, args.estimator):
-        base = CIRCLE.with_(controller=controller(obs, pl, est))
-        cases = [[dryden(k) for k in SEEDS], [everything(1.2, 1.3, k) for k in SEEDS],
-                 [everything(0.8, 0.7, k) for k in SEEDS]]
-        cells = [cell([error(f(base)) for f in fs]) for fs in cases]
-        print(f"| {obs:g} | {pl:g} | {est:g} | " + " | ".join(cells) + " |", flush=True)
+    corners = " | ".join(f"all at once {'+' if a > 1 else '−'}{'+' if b > 1 else '−'}"
+                         for a, b in CORNERS)
+    print(f"| observer (order {args.order}) | planar × | estimator × | altitude × | Dryden | "
+          f"{corners} |")
+    print("|---" * 9 + "|")
+    grid = itertools.product(args.observer, args.planar, args.estimator, args.altitude)
+    with Pool(2) as pool:
+        for row in pool.imap(_row, [(g, args.order, args.seeds) for g in grid]):
+            print(row, flush=True)
     return 0
 
 

@@ -19,7 +19,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 import quadtrack as qt
-from quadtrack.controllers.paper import GUST_POLES
 from quadtrack.model.aerodynamics import AeroParams
 from quadtrack.model.motors import MotorModel
 from quadtrack.model.sensors import SensorModel
@@ -46,9 +45,8 @@ CONFIGS: dict[str, qt.Controller] = {
     "recommended (`PaperController.robust()`)": qt.PaperController.robust(),
     "recommended, fast poles (`FAST_POLES`)": qt.PaperController(
         gains=qt.PaperGains.from_poles(**FAST_POLES), options=qt.PaperOptions.robust()),
-    "poles for gusts, observer of order 3 (`GUST_POLES`)": qt.PaperController(
-        gains=qt.PaperGains.from_poles(**GUST_POLES),
-        options=qt.PaperOptions.robust(observer_order=3)),
+    "poles for gusts, observer of order 2 (`PaperController.gusts()`)":
+        qt.PaperController.gusts(),
     "geometric": qt.GeometricController(),
     "PID": qt.CascadedPIDController(),
 }
@@ -134,6 +132,8 @@ def mismatch_table(seeds: int) -> str:
         ("Dryden moderate", [dryden(k) for k in range(seeds)]),
         ("all at once, mass and inertia +", [everything(1.2, 1.3, k) for k in range(seeds)]),
         ("all at once, mass and inertia −", [everything(0.8, 0.7, k) for k in range(seeds)]),
+        ("all at once, mass +, inertia −", [everything(1.2, 0.7, k) for k in range(seeds)]),
+        ("all at once, mass −, inertia +", [everything(0.8, 1.3, k) for k in range(seeds)]),
     ]
     rows = []
     for label, c in CONFIGS.items():

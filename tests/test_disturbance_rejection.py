@@ -33,8 +33,12 @@ from quadtrack.controllers.paper import (
 from quadtrack.controllers.rejection import altitude_integral_matrix, planar_matrix
 from quadtrack.controllers.saturation import gamma_plus_inverse
 from quadtrack.layout import IVZ, IXC, NXC
+from quadtrack.model.aerodynamics import AeroParams
 from quadtrack.model.disturbances import Disturbance, DisturbanceProfile
+from quadtrack.model.motors import MotorModel
 from quadtrack.model.rotations import attitude_trig
+from quadtrack.model.sensors import SensorModel
+from quadtrack.model.wind import DrydenParams, WindModel
 from quadtrack.validation import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -408,13 +412,15 @@ def test_observer_of_order_n_has_its_poles_and_needs_a_hurwitz_polynomial():
 
 
 def test_gust_poles_cut_the_turbulence_error_tenfold():
-    """scenarios/gusts_dryden.toml is robust_dryden flown with GUST_POLES and the observer of
-    order 3; on the same turbulence (seed 1) its last-10-s error is under a fifth of the
-    robust configuration's (measured 0.029 m against 0.31 m) and the run settles."""
+    """scenarios/gusts_dryden.toml is robust_dryden flown with ``PaperController.gusts()``
+    (GUST_POLES, the observer of order 2); on the same turbulence (seed 1) its last-10-s error
+    is under a fifth of the robust configuration's (measured 0.021 m against 0.31 m) and the
+    run settles."""
     gust = qt.load_scenario("gusts_dryden")
+    assert gust.controller == qt.PaperController.gusts()
     assert gust.controller == qt.PaperController(
         gains=qt.PaperGains.from_poles(**GUST_POLES),
-        options=qt.PaperOptions.robust(observer_order=3))
+        options=qt.PaperOptions.robust(observer_order=2))
     robust = qt.load_scenario("robust_dryden")
     for f in ("vehicle", "wind", "aero", "seed", "duration", "initial"):
         assert getattr(gust, f) == getattr(robust, f)
@@ -423,6 +429,34 @@ def test_gust_poles_cut_the_turbulence_error_tenfold():
     r_rob = qt.simulate(robust.with_(seed=1))
     assert qt.metrics(r_gust)["outcome"] == "settled"
     assert _last10(r_gust) < 0.2 * _last10(r_rob)
+
+
+@pytest.mark.parametrize(("mass", "inertia"), [(0.8, 1.3), (1.2, 0.7)])
+def test_gust_poles_hold_the_circle_with_every_mismatch_at_once(mass, inertia):
+    """Issue 11's goal case: the gusts configuration on the circle in moderate Dryden
+    turbulence (seed 5, the worst of 12 for the lighter vehicle) with the mass and inertia
+    off, a 30 ms motor lag and a 10 ms measurement delay at once settles, its last-10-s
+    error under 6 cm (measured 5.3 and 3.8 cm; the goal of 5 cm is missed by the lighter
+    vehicle on 4 of 48 such runs). The configuration this replaced (observer of order 3 at
+    −10, altitude poles 3.3× faster) reached the tilt limit here."""
+    sc = gust_circle_everything(mass, inertia, seed=5)
+    r = qt.simulate(sc)
+    assert qt.metrics(r)["outcome"] == "settled"
+    assert _last10(r) < 0.06
+
+
+def gust_circle_everything(mass: float, inertia: float, seed: int) -> qt.Scenario:
+    """circle_rigid flown with ``PaperController.gusts()``, mass × ``mass``, inertia ×
+    ``inertia``, 30 ms motor lag, 10 ms delay (1 kHz hold) and moderate Dryden at 5 m in a
+    3 m/s mean wind through ``AeroParams.typical()`` (the cases of scripts/rejection_numbers)."""
+    sc = qt.load_scenario("circle_rigid").with_(controller=qt.PaperController.gusts())
+    v = sc.vehicle
+    return sc.with_(
+        vehicle=v.replace(mass=v.mass * mass, Jxx=v.Jxx * inertia, Jyy=v.Jyy * inertia,
+                          Jzz=v.Jzz * inertia),
+        motors=MotorModel(0.03), control="zoh", control_rate=1000.0,
+        sensors=SensorModel(delay_periods=10), aero=AeroParams.typical(), seed=seed,
+        wind=WindModel(constant=(3.0, 0.0, 0.0), dryden=DrydenParams.preset("moderate", 5.0)))
 
 
 @pytest.mark.parametrize(("rate", "tol"), [(1000.0, 0.01), (100.0, 0.03)])

@@ -202,15 +202,16 @@ class PaperGains:
 ROBUST_POLES = {"altitude_integral": (-1.5, -1.75, -2.0), "estimator": (-1.5, -1.75, -2.5),
                 "planar_integral": (-1.5, -1.75, -2.0, -2.25, -1.0), "planar_observer": -5.0}
 
-#: Poles for gusts (docs/disturbance-rejection.md §4-5), with ``PaperOptions.robust(
-#: observer_order=3)``: altitude 2.5× and planar 3× the robust poles, a 4× faster estimator
-#: and the observer of order 3 at −10 (triple). Under moderate Dryden turbulence ten times
-#: less error than :meth:`PaperGains.robust`; fragile where the robust poles are not: a large
-#: initial error, and the worst gust combined with a 30 ms motor lag, a 10 ms delay and a
-#: ±20 % mass error reaches the tilt limit (measured: one seed of three).
-GUST_POLES = {"altitude_integral": (-3.75, -4.375, -5.0), "estimator": (-6.0, -7.0, -10.0),
-              "planar_integral": (-4.5, -5.25, -6.0, -6.75, -3.0),
-              "planar_observer": (-10.0, -10.0, -10.0)}
+#: Poles for gusts on an uncertain, lagging vehicle (docs/disturbance-rejection.md §4-5), with
+#: ``PaperOptions.robust(observer_order=2)`` (:meth:`PaperController.gusts`): altitude 0.75×
+#: the robust poles, the estimator 9× Table 2's, planar 3.3× the robust poles and the observer
+#: of order 2 at (−5, −5). Moderate Dryden turbulence: 3.5 cm worst of 12 seeds; with ±20 %
+#: mass, ±30 % inertia, 30 ms motor lag and 10 ms delay at once 5.3 cm (48 runs). Fragile: a
+#: large initial error stops at the tilt limit, and so does 40 ms of lag or 15 ms of delay
+#: on the lighter vehicle; a faster observer or faster altitude poles lose the lagging cases.
+GUST_POLES = {"altitude_integral": (-1.125, -1.3125, -1.5), "estimator": (-13.5, -15.75, -22.5),
+              "planar_integral": (-4.95, -5.775, -6.6, -7.425, -3.3),
+              "planar_observer": (-5.0, -5.0)}
 
 
 def _loop_coefficients(loop: str, poles, default, integral_poles):
@@ -546,6 +547,15 @@ class PaperController(Controller):
         :meth:`PaperOptions.robust` (``changes`` override its fields) with
         :meth:`PaperGains.robust`."""
         return cls(gains=PaperGains.robust(), options=PaperOptions.robust(**changes))
+
+    @classmethod
+    def gusts(cls, **changes) -> PaperController:
+        """The configuration for turbulence (docs/disturbance-rejection.md §5):
+        :meth:`PaperOptions.robust` with the observer of order 2 (``changes`` override its
+        fields) and the gains of :data:`GUST_POLES`; for a vehicle that starts near its
+        reference."""
+        return cls(gains=PaperGains.from_poles(**GUST_POLES),
+                   options=PaperOptions.robust(**{"observer_order": 2, **changes}))
 
     def gain_array(self) -> np.ndarray:
         return self.gains.to_array()
