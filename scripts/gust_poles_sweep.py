@@ -8,8 +8,13 @@ poles of ``GUST_POLES`` scaled; each case over ``--seeds`` seeds, the worst show
 ``scripts/rejection_numbers.py``). "All at once" is ±20 % mass, ±30 % inertia (the four
 corners, mass sign first), 30 ms motor lag, 10 ms delay and the turbulence. Two processes.
 
-    python scripts/gust_poles_sweep.py                    # around GUST_POLES (about 3 min)
+    python scripts/gust_poles_sweep.py                    # around GUST_POLES (about 2 min)
     python scripts/gust_poles_sweep.py --order 3 --observer -10 --planar 1 --estimator 1
+    python scripts/gust_poles_sweep.py --margins          # GUST_POLES beyond the goal's case
+
+``--margins`` flies ``PaperController.gusts()`` (τ̂_m = 30 ms) through the goal's case with one
+thing changed at a time (the motors' true lag, the delay, the mass error) and prints the
+worst of the four corners over the seeds.
 """
 
 from __future__ import annotations
@@ -23,10 +28,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from rejection_numbers import CIRCLE, dryden, everything
+from rejection_numbers import CIRCLE, dryden, everything, mismatched
 
 import quadtrack as qt
 from quadtrack.controllers.paper import GUST_POLES
+from quadtrack.model.motors import MotorModel
+from quadtrack.model.sensors import SensorModel
 
 #: the mismatch corners: (mass factor, inertia factor)
 CORNERS = ((1.2, 1.3), (0.8, 0.7), (1.2, 0.7), (0.8, 1.3))
@@ -40,15 +47,17 @@ def error(sc: qt.Scenario) -> float:
 
 
 def controller(observer: float, planar: float, estimator: float, altitude: float = 1.0,
-               order: int = 2) -> qt.PaperController:
+               order: int = 2, thrust_lag: bool = True) -> qt.PaperController:
     """``GUST_POLES`` with the observer of ``order`` at ``observer`` (a multiple pole) and the
-    planar, estimator and altitude poles scaled by ``planar``, ``estimator``, ``altitude``."""
+    planar, estimator and altitude poles scaled by ``planar``, ``estimator``, ``altitude``;
+    the law models the motors' lag (``thrust_lag``, τ̂_m = 30 ms) unless told not to."""
     g = {k: tuple(s * p for p in GUST_POLES[k]) for k, s in
          (("altitude_integral", altitude), ("planar_integral", planar),
           ("estimator", estimator))}
     g["planar_observer"] = (observer,) * order
     return qt.PaperController(gains=qt.PaperGains.from_poles(**g),
-                              options=qt.PaperOptions.robust(observer_order=order))
+                              options=qt.PaperOptions.robust(observer_order=order,
+                                                             thrust_lag=thrust_lag))
 
 
 def cell(values: list[float]) -> str:
@@ -56,24 +65,55 @@ def cell(values: list[float]) -> str:
     return "stop" if not math.isfinite(worst) else f"{worst:.3f}"
 
 
-def _row(job: tuple[tuple[float, float, float, float], int, int]) -> str:
-    (obs, pl, est, alt), order, seeds = job
-    base = CIRCLE.with_(controller=controller(obs, pl, est, alt, order))
+def _row(job: tuple[tuple[float, float, float, float], int, int, bool]) -> str:
+    (obs, pl, est, alt), order, seeds, lag = job
+    base = CIRCLE.with_(controller=controller(obs, pl, est, alt, order, lag))
     cases = [[dryden(k) for k in range(seeds)]]
     cases += [[everything(a, b, k) for k in range(seeds)] for a, b in CORNERS]
     cells = [cell([error(f(base)) for f in fs]) for fs in cases]
     return f"| {obs:g} | {pl:g} | {est:g} | {alt:g} | " + " | ".join(cells) + " |"
 
 
+#: --margins: (label, motor time constant [s] or None for ideal motors, delay [ms], mass ±)
+MARGINS = (("the goal's case", 0.03, 10, 0.2), ("ideal motors", None, 10, 0.2),
+           ("motor lag 15 ms", 0.015, 10, 0.2), ("motor lag 45 ms", 0.045, 10, 0.2),
+           ("motor lag 60 ms", 0.06, 10, 0.2), ("delay 20 ms", 0.03, 20, 0.2),
+           ("delay 30 ms", 0.03, 30, 0.2), ("mass ±30 %", 0.03, 10, 0.3))
+
+
+def _margin(job: tuple[tuple, int]) -> str:
+    (label, tau, delay_ms, dm), seeds = job
+    worst = []
+    for a, b in ((1 + dm, 1.3), (1 - dm, 0.7), (1 + dm, 0.7), (1 - dm, 1.3)):
+        runs = []
+        for k in range(seeds):
+            sc = dryden(k)(mismatched(CIRCLE.with_(controller=qt.PaperController.gusts()), a,
+                                      b)).with_(control="zoh", control_rate=1000.0,
+                                                sensors=SensorModel(delay_periods=delay_ms))
+            runs.append(error(sc.with_(motors=None if tau is None else MotorModel(tau))))
+        worst.append(cell(runs))
+    return f"| {label} | " + " | ".join(worst) + " |"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--order", type=int, default=2, choices=(1, 2, 3))
-    ap.add_argument("--observer", type=float, nargs="+", default=[-4.0, -5.0, -6.0])
+    ap.add_argument("--observer", type=float, nargs="+", default=[-6.0, -8.0, -10.0])
     ap.add_argument("--planar", type=float, nargs="+", default=[0.9, 1.0, 1.1])
     ap.add_argument("--estimator", type=float, nargs="+", default=[0.8, 1.0, 1.2])
-    ap.add_argument("--altitude", type=float, nargs="+", default=[0.8, 1.0, 1.5])
+    ap.add_argument("--altitude", type=float, nargs="+", default=[0.75, 1.0, 1.25])
     ap.add_argument("--seeds", type=int, default=6)
+    ap.add_argument("--no-thrust-lag", action="store_true",
+                    help="the law takes its command for the thrust flown (no R10)")
+    ap.add_argument("--margins", action="store_true",
+                    help="PaperController.gusts() beyond the goal's case (see above)")
     args = ap.parse_args(argv)
+    if args.margins:
+        print("| case (corners ++, −−, +−, −+) | ++ | −− | +− | −+ |\n|---|---|---|---|---|")
+        with Pool(2) as pool:
+            for row in pool.imap(_margin, [(m, args.seeds) for m in MARGINS]):
+                print(row, flush=True)
+        return 0
     corners = " | ".join(f"all at once {'+' if a > 1 else '−'}{'+' if b > 1 else '−'}"
                          for a, b in CORNERS)
     print(f"| observer (order {args.order}) | planar × | estimator × | altitude × | Dryden | "
@@ -81,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     print("|---" * 9 + "|")
     grid = itertools.product(args.observer, args.planar, args.estimator, args.altitude)
     with Pool(2) as pool:
-        for row in pool.imap(_row, [(g, args.order, args.seeds) for g in grid]):
+        jobs = [(g, args.order, args.seeds, not args.no_thrust_lag) for g in grid]
+        for row in pool.imap(_row, jobs):
             print(row, flush=True)
     return 0
 

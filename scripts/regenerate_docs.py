@@ -22,8 +22,8 @@ LABELS = "paper (rigid design),paper all options,paper full-state,geometric SE(3
 ROBUST = ("paper:design=eq9,paper:design=rigid,paper:design=rigid:feedforward=true:gamma_dot=2:"
           "yaw=exact:estimator_init=at_rest,@circle_robust,@gusts_dryden,geometric,pid")
 ROBUST_LABELS = ("paper (eq-9 design),paper (rigid design),paper all options,"
-                 "paper robust (rejection),paper gust poles (order-2 observer),geometric SE(3),"
-                 "cascaded PID")
+                 "paper robust (rejection),paper for gusts (order-2 observer + lagged thrust),"
+                 "geometric SE(3),cascaded PID")
 KEEP = {
     "paper": ("fig2_error_xy.png", "fig3_error_z_psi.png", "fig4_thrust_L.png", "fig5_M_N.png",
               "fig6_attitude.png", "metrics.json"),

@@ -45,7 +45,7 @@ CONFIGS: dict[str, qt.Controller] = {
     "recommended (`PaperController.robust()`)": qt.PaperController.robust(),
     "recommended, fast poles (`FAST_POLES`)": qt.PaperController(
         gains=qt.PaperGains.from_poles(**FAST_POLES), options=qt.PaperOptions.robust()),
-    "poles for gusts, observer of order 2 (`PaperController.gusts()`)":
+    "for gusts: order-2 observer, lagged thrust (`PaperController.gusts()`)":
         qt.PaperController.gusts(),
     "geometric": qt.GeometricController(),
     "PID": qt.CascadedPIDController(),

@@ -239,15 +239,15 @@ def test_every_option_is_fragile_and_the_estimated_zddot_is_not():
 
 
 # --- the law still never reads ż, and the options off change nothing ----------------------------
-@pytest.mark.parametrize("order", [1, 2, 3])
-def test_law_with_every_option_never_reads_vz(order):
+@pytest.mark.parametrize(("order", "lag"), [(1, False), (2, False), (3, False), (2, True)])
+def test_law_with_every_option_never_reads_vz(order, lag):
     """Changing only ż = x[5] changes neither the command nor any controller-state
     derivative, for continuous control and for the zero-order-hold path, with the
-    horizontal observer of each order."""
+    horizontal observer of each order (and with the lagged thrust of R10)."""
     ctrl = qt.PaperController(
         gains=qt.PaperGains.from_poles(**{**ROBUST_POLES,
                                           "planar_observer": (-5.0, -6.0, -7.0)[:order]}),
-        options=qt.PaperOptions.robust(observer_order=order))
+        options=qt.PaperOptions.robust(observer_order=order, thrust_lag=lag))
     C, O = ctrl.param_array(VEH), ctrl.option_array()
     rng = np.random.default_rng(1)
     for _ in range(20):
@@ -413,14 +413,14 @@ def test_observer_of_order_n_has_its_poles_and_needs_a_hurwitz_polynomial():
 
 def test_gust_poles_cut_the_turbulence_error_tenfold():
     """scenarios/gusts_dryden.toml is robust_dryden flown with ``PaperController.gusts()``
-    (GUST_POLES, the observer of order 2); on the same turbulence (seed 1) its last-10-s error
-    is under a fifth of the robust configuration's (measured 0.021 m against 0.31 m) and the
-    run settles."""
+    (GUST_POLES, the observer of order 2, the lagged thrust of R10); on the same turbulence
+    (seed 1) its last-10-s error is under a fifth of the robust configuration's (measured
+    0.019 m against 0.31 m) and the run settles."""
     gust = qt.load_scenario("gusts_dryden")
     assert gust.controller == qt.PaperController.gusts()
     assert gust.controller == qt.PaperController(
         gains=qt.PaperGains.from_poles(**GUST_POLES),
-        options=qt.PaperOptions.robust(observer_order=2))
+        options=qt.PaperOptions.robust(observer_order=2, thrust_lag=True))
     robust = qt.load_scenario("robust_dryden")
     for f in ("vehicle", "wind", "aero", "seed", "duration", "initial"):
         assert getattr(gust, f) == getattr(robust, f)
@@ -434,15 +434,49 @@ def test_gust_poles_cut_the_turbulence_error_tenfold():
 @pytest.mark.parametrize(("mass", "inertia"), [(0.8, 1.3), (1.2, 0.7)])
 def test_gust_poles_hold_the_circle_with_every_mismatch_at_once(mass, inertia):
     """Issue 11's goal case: the gusts configuration on the circle in moderate Dryden
-    turbulence (seed 5, the worst of 12 for the lighter vehicle) with the mass and inertia
-    off, a 30 ms motor lag and a 10 ms measurement delay at once settles, its last-10-s
-    error under 6 cm (measured 5.3 and 3.8 cm; the goal of 5 cm is missed by the lighter
-    vehicle on 4 of 48 such runs). The configuration this replaced (observer of order 3 at
-    −10, altitude poles 3.3× faster) reached the tilt limit here."""
+    turbulence with the mass and inertia off, a 30 ms motor lag and a 10 ms measurement delay
+    at once settles, its last-10-s error under 5 cm (seed 5; measured 4.2 and 3.3 cm, the
+    worst of 12 seeds 4.2 cm on every corner). Without the lagged thrust (R10) the same poles
+    reach the tilt limit on the lighter vehicle, and so did the configuration before them
+    (observer of order 3 at −10, altitude poles 2.5× the robust ones)."""
     sc = gust_circle_everything(mass, inertia, seed=5)
     r = qt.simulate(sc)
     assert qt.metrics(r)["outcome"] == "settled"
-    assert _last10(r) < 0.06
+    assert _last10(r) < 0.05
+    if mass < 1.0:
+        plain = sc.with_(controller=qt.PaperController.gusts(thrust_lag=False))
+        assert qt.simulate(plain).status_name == "tilt_limit"
+
+
+@pytest.mark.parametrize("control", [("continuous", None), ("zoh", 100.0)])
+def test_thrust_lag_state_is_the_thrust_the_motors_deliver(control):
+    """(R10) with the motors' lag believed right (τ̂_m = τ_m = 30 ms): the law's lagged thrust
+    f starts at the first command and follows the thrust the rotors deliver, T_T/m (their
+    lag acts on the speeds, T ∝ ω²), to within 1 % of the command's own distance from it
+    once the start's transient is over (t ≥ 0.5 s; measured 2.3e-4 against 0.074 m/s²),
+    continuous and sampled at 100 Hz."""
+    mode, rate = control
+    sc = qt.load_scenario("circle_rigid").with_(
+        controller=qt.PaperController.robust(thrust_lag=True), motors=MotorModel(0.03),
+        duration=10.0, control=mode, **({"control_rate": rate} if rate else {}))
+    r = qt.simulate(sc)
+    df = r.to_pandas()
+    m = sc.vehicle.mass
+    f, flown, cmd = (df["thrust_lagged"].to_numpy(), df["thrust"].to_numpy() / m,
+                     df["thrust_cmd"].to_numpy() / m)
+    assert r.status_name == "completed"
+    assert f[0] == cmd[0]
+    late = df.index.to_numpy() >= 0.5
+    assert np.abs(f - flown)[late].max() < 0.01 * np.abs(cmd - flown)[late].max()
+
+
+def test_thrust_lag_is_validated():
+    with pytest.raises(ConfigError, match="controller.thrust_lag"):
+        qt.PaperOptions(planar_observer=True, observer_order=3, thrust_lag=True)
+    with pytest.raises(ConfigError, match="controller.gains.tau_m"):
+        qt.PaperGains(tau_m=0.0)
+    assert qt.PaperOptions(thrust_lag=True).n_states == 11
+    assert qt.PaperController.gusts().state_names[10] == "thrust_lagged"
 
 
 def gust_circle_everything(mass: float, inertia: float, seed: int) -> qt.Scenario:

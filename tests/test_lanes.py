@@ -19,6 +19,7 @@ from laws_for_tests import PD_GAINS, pd_law, pd_law_summing
 from quadtrack.analysis import NACC
 from quadtrack.config import load_scenario
 from quadtrack.controllers import CascadedPIDController, GeometricController
+from quadtrack.controllers.paper import ROBUST_POLES
 from quadtrack.engines import run_batch
 from quadtrack.engines.batch import METRIC_COLUMNS
 from quadtrack.engines.lane_jit import LANES
@@ -84,6 +85,13 @@ def _mixed() -> list:
     env = motors.with_(aero=load_scenario("conditions/drag").aero,
                        wind=load_scenario("conditions/wind_constant").wind)
     runs += _jitter(env, 3, 4)
+    # the law's model of the motors' lag (R10) on the same kernel, with the robust poles (the
+    # fast gains of PaperController.gusts(), with or without R10, amplify the engines' last-bit
+    # differences to ≈ 1e-9 relative: measured, not a difference of the equations)
+    lagged = qt.PaperController(
+        gains=qt.PaperGains.from_poles(**{**ROBUST_POLES, "planar_observer": (-5.0, -5.0)}),
+        options=qt.PaperOptions.robust(observer_order=2, thrust_lag=True))
+    runs += _jitter(env.with_(controller=lagged), 2, 9, dpos=0.3, deul=0.05)
     noisy = env.with_(wind=load_scenario("conditions/dryden_moderate").wind,
                       sensors=load_scenario("conditions/sensor_noise").sensors)
     runs += [s.with_(seed=k) for k, s in enumerate(_jitter(noisy, 5, 5))]

@@ -166,7 +166,8 @@ def _at(d: dict, path: str) -> dict | None:
 def required_values(table: DocTable, key: str | None = None) -> dict[str, Any]:
     """Values that make a table valid: its *required* fields, from a packaged scenario or a
     doc example using its type. With ``key``, from an example that gives ``key`` if there is
-    one (a table read in two forms, [wind.dryden]: the example shows the form of ``key``)."""
+    one (a table read in two forms, [wind.dryden]: the example shows the form of ``key``),
+    with the example's subtables (the gains its options need: [controller.gains])."""
     need = [k for k, r in table.rows.items() if r["default"] == "*required*"]
     found = []
     for d in EXAMPLES:
@@ -176,6 +177,10 @@ def required_values(table: DocTable, key: str | None = None) -> dict[str, Any]:
             found.append({k: v for k, v in t.items() if k in table.rows})
     with_key = [t for t in found if key in t]
     if with_key:
+        for d in EXAMPLES:  # the same example's subtables
+            t = _at(d, table.path)
+            if t is not None and {k: v for k, v in t.items() if k in table.rows} == with_key[0]:
+                return {**with_key[0], **{k: v for k, v in t.items() if isinstance(v, dict)}}
         return with_key[0]
     forms = any(r["default"].startswith("*required (") for r in table.rows.values())
     if found:  # all of one form, else the required fields only

@@ -316,20 +316,26 @@ class Scenario:
         return P
 
     def initial_vector(self) -> np.ndarray:
-        """Full initial state: 12 plant states, the controller's states, then the model
-        states: rotor speeds at what the controller commands at t = 0 (within the limits),
+        """Full initial state: 12 plant states, the controller's states (those that start at
+        the first command set from it), then the model states: rotor speeds at what the
+        controller commands at t = 0 (within the limits),
         Dryden states drawn from their stationary distribution (turbulence fully developed)."""
         x0 = np.zeros(self.state_size)
         x0[:IXC] = self.initial.to_array()
         ref0 = reference_at(self.reference, 0.0)
         x0[IXC:IXC + NXC] = self.controller.initial_state(x0[:IXC], ref0, self.belief)
         P = self.plant_array()
-        if self.motors is not None:
+        if self.motors is not None or self.controller.starts_at_command:
             from .engines import command_at
 
             P_ideal = P.copy()
             P_ideal[P_MOT] = 0.0
-            x0[IMOT:IMOT + NMOTS] = command_at(self, x0, P_ideal)[1]
+            u0, w0 = command_at(self, x0, P_ideal)
+            if self.motors is not None:
+                x0[IMOT:IMOT + NMOTS] = w0
+            if self.controller.starts_at_command:
+                x0[IXC:IXC + NXC] = self.controller.start_at_command(x0[IXC:IXC + NXC], u0,
+                                                                     self.belief)
         if self.turbulence:
             x0[IDRY:IDRY + NDRY] = dryden_initial_state(P[P_WIND + 1:P_WIND + 1 + NWIND])
         return x0

@@ -50,6 +50,15 @@ class Controller:
         ref0 (4, 5) and the belief; zero unless a subclass says otherwise."""
         return np.zeros(NXC)
 
+    #: True if some controller state starts at the first command (:meth:`start_at_command`)
+    starts_at_command = False
+
+    def start_at_command(self, xc: np.ndarray, u0: np.ndarray,
+                         belief: VehicleParams | None = None) -> np.ndarray:
+        """Controller states ``xc`` at t = 0 given the wrench ``u0`` commanded then (a law's
+        model of its motors starts where they start); used if :attr:`starts_at_command`."""
+        return xc
+
     @classmethod
     def from_config(cls, table: dict) -> Controller:  # pragma: no cover
         """Build from a scenario file's [controller] table (validated, errors name the field)."""

@@ -9,7 +9,7 @@ arrays that the compiled engines pass to :func:`paper_output`.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -45,12 +45,13 @@ G_KPX, G_KDX, G_KAX, G_KJX = _G + 5, _G + 6, _G + 7, _G + 8
 G_KPPSI, G_KDPSI, G_SIGMA, G_DELTA = _G + 9, _G + 10, _G + 11, _G + 12
 G_KI, G_KIX, G_G21 = _G + 13, _G + 14, _G + 15  # disturbance rejection (.rejection)
 G_G22, G_G23 = _G + 16, _G + 17  # observer of order 2 and 3 (R8)
-NPARAM = _G + 18
+G_TAUM = _G + 18  # believed motor time constant of thrust_lag (R10)
+NPARAM = _G + 19
 
 # --- option slots in the controller option (int) array --------------------
 O_KIND, O_GAMMA, O_DESIGN, O_YAW, O_CANCEL, O_FF, O_GDOT = 0, 1, 2, 3, 4, 5, 6
-O_AINT, O_PINT, O_DOB, O_ZDD, O_KAPPA = 7, 8, 9, 10, 11
-NOPT = 12
+O_AINT, O_PINT, O_DOB, O_ZDD, O_KAPPA, O_TLAG = 7, 8, 9, 10, 11, 12
+NOPT = 13
 
 CANCEL_MODES = {"corrected": 0, "printed": 1}
 ESTIMATOR_INITS = ("zero", "at_rest")
@@ -62,6 +63,10 @@ STATE_NAMES = ("zhat2", "sigma11", "sigma12", "eta_z", "eta_x", "eta_y", "zeta_x
                "zeta2_x", "zeta2_y", "zeta3_x", "zeta3_y")
 XC_ETA_Z, XC_ETA_X, XC_ETA_Y, XC_ZETA_X, XC_ZETA_Y = 3, 4, 5, 6, 7
 XC_ZETA2_X, XC_ZETA2_Y, XC_ZETA3_X, XC_ZETA3_Y = 8, 9, 10, 11  # observer of order 2, 3 (R8)
+#: thrust_lag's state, the lagged specific thrust f (R10): the slot of ζ3_x, which is free
+#: with observer_order ≤ 2
+XC_THRUST = XC_ZETA3_X
+THRUST_STATE_NAME = "thrust_lagged"
 
 
 @kernel(inline=True)
@@ -127,11 +132,15 @@ class PaperGains:
     Gamma22: float = 0.0
     #: observer gain Γ23 of (R8), used with observer_order = 3 [1/s³]
     Gamma23: float = 0.0
+    #: believed motor time constant τ̂_m of (R10), used with thrust_lag: the law's model of
+    #: the lag between its thrust command and the thrust flown (MotorModel.time_constant) [s]
+    tau_m: float = 0.03
 
     def __post_init__(self) -> None:
         for f in fields(self):
             require_finite(f"controller.gains.{f.name}", getattr(self, f.name))
         require_positive("controller.gains.sigma", self.sigma)
+        require_positive("controller.gains.tau_m", self.tau_m)
         if self.delta <= 1.0:
             raise ConfigError(f"controller.gains.delta must be > 1 (Definition 1), got "
                               f"{self.delta}")
@@ -202,16 +211,15 @@ class PaperGains:
 ROBUST_POLES = {"altitude_integral": (-1.5, -1.75, -2.0), "estimator": (-1.5, -1.75, -2.5),
                 "planar_integral": (-1.5, -1.75, -2.0, -2.25, -1.0), "planar_observer": -5.0}
 
-#: Poles for gusts on an uncertain, lagging vehicle (docs/disturbance-rejection.md §4-5), with
-#: ``PaperOptions.robust(observer_order=2)`` (:meth:`PaperController.gusts`): altitude 0.75×
-#: the robust poles, the estimator 9× Table 2's, planar 3.3× the robust poles and the observer
-#: of order 2 at (−5, −5). Moderate Dryden turbulence: 3.5 cm worst of 12 seeds; with ±20 %
-#: mass, ±30 % inertia, 30 ms motor lag and 10 ms delay at once 5.3 cm (48 runs). Fragile: a
-#: large initial error stops at the tilt limit, and so does 40 ms of lag or 15 ms of delay
-#: on the lighter vehicle; a faster observer or faster altitude poles lose the lagging cases.
-GUST_POLES = {"altitude_integral": (-1.125, -1.3125, -1.5), "estimator": (-13.5, -15.75, -22.5),
+#: Poles for gusts on an uncertain, lagging vehicle (docs/disturbance-rejection.md §5), with
+#: ``PaperOptions.robust(observer_order=2, thrust_lag=True)`` (:meth:`PaperController.gusts`):
+#: the robust altitude poles, the estimator 8× Table 2's, planar 3.3× the robust poles and the
+#: observer of order 2 at (−8, −8). Measured on the circle in moderate Dryden turbulence and
+#: with ±20 % mass, ±30 % inertia, 30 ms motor lag and 10 ms delay at once in the doc.
+#: Fragile for a large initial error (the tilt limit), like every fast set.
+GUST_POLES = {"altitude_integral": (-1.5, -1.75, -2.0), "estimator": (-12.0, -14.0, -20.0),
               "planar_integral": (-4.95, -5.775, -6.6, -7.425, -3.3),
-              "planar_observer": (-5.0, -5.0)}
+              "planar_observer": (-8.0, -8.0)}
 
 
 def _loop_coefficients(loop: str, poles, default, integral_poles):
@@ -290,6 +298,10 @@ class PaperOptions:
                    true to the believed vertical specific thrust: a wrong mass or rotor
                    constant no longer scales the planar loop (a vertical force is taken
                    for a thrust error too: 0.5 N makes κ 6 % off)
+    thrust_lag:    the estimator, κ and the observer model the thrust flown as the command
+                   passed through the motors' first-order lag, f' = (T_T/m − f)/τ̂_m (R10),
+                   instead of the command itself; gain tau_m. Uses the slot of ζ3_x: needs
+                   observer_order ≤ 2
 
     :meth:`robust` is the set recommended for a vehicle that is not known exactly (with
     :meth:`PaperGains.robust`).
@@ -308,6 +320,7 @@ class PaperOptions:
     zddot: str = "model"
     thrust_scale: bool = False
     observer_order: int = 1
+    thrust_lag: bool = False
 
     def __post_init__(self) -> None:
         require_choice("controller.gamma", self.gamma, GAMMA_READINGS)
@@ -319,12 +332,17 @@ class PaperOptions:
         require_choice("controller.estimator_init", self.estimator_init, ESTIMATOR_INITS)
         object.__setattr__(self, "gamma_dot",
                            require_int("controller.gamma_dot", self.gamma_dot, 0, 2))
-        for name in ("altitude_integral", "planar_integral", "planar_observer", "thrust_scale"):
+        for name in ("altitude_integral", "planar_integral", "planar_observer", "thrust_scale",
+                     "thrust_lag"):
             object.__setattr__(self, name, require_bool(f"controller.{name}",
                                                         getattr(self, name)))
         require_choice("controller.zddot", self.zddot, ZDDOT_SOURCES)
         object.__setattr__(self, "observer_order",
                            require_int("controller.observer_order", self.observer_order, 1, 3))
+        if self.thrust_lag and self.planar_observer and self.observer_order == 3:
+            raise ConfigError("controller.thrust_lag: the lagged thrust uses the slot of the "
+                              "observer of order 3 (zeta3_x); allowed with observer_order 1 "
+                              "or 2, or without planar_observer")
 
     @classmethod
     def robust(cls, **changes) -> PaperOptions:
@@ -340,6 +358,8 @@ class PaperOptions:
     @property
     def n_states(self) -> int:
         """Controller-state slots the law uses: 3 (ẑ2, σ11, σ12), up to the last option's."""
+        if self.thrust_lag:
+            return XC_THRUST + 1
         if self.planar_observer:
             return XC_ZETA_Y + 1 + 2 * (self.observer_order - 1)
         if self.planar_integral:
@@ -365,6 +385,7 @@ class PaperOptions:
         o[O_DOB] = self.observer_order if self.planar_observer else 0
         o[O_ZDD] = ZDDOT_SOURCES[self.zddot]
         o[O_KAPPA] = int(self.thrust_scale)
+        o[O_TLAG] = int(self.thrust_lag)
         return o
 
     def as_dict(self) -> dict:
@@ -439,7 +460,10 @@ def paper_output_t(y, tr, xc, ref, C, O, u):
     u[0] = C[V_M] * gam * (1.0 / tr[1]) * (1.0 / tr[3])  # eq (11), T_T = m γ+ /(cφ cθ)
     ff4 = 1.0 if O[O_FF] else 0.0
     g11, g12, g13 = C[G_G11], C[G_G12], C[G_G13]
-    dxc = estimator_derivative(z1, xc[0], xc[1], xc[2], gam, ff4 * ref[2, 4], g11, g12, g13)
+    tlag = O[O_TLAG] != 0
+    # the vertical specific thrust flown: γ+ itself, or the lagged thrust's cφcθ f (R10)
+    gfl = tr[1] * tr[3] * xc[XC_THRUST] if tlag else gam
+    dxc = estimator_derivative(z1, xc[0], xc[1], xc[2], gfl, ff4 * ref[2, 4], g11, g12, g13)
     aint, pint, dob = O[O_AINT] != 0, O[O_PINT] != 0, O[O_DOB] != 0
     w, dw = integral_weight(gam, C[G_SIGMA], C[G_DELTA]) if aint else (0.0, 0.0)
     gdot, gddot = gamma_rates(z1, xc[0], xc[1], xc[2], gam, dgam, ddgam, C[V_G], ref[2, 2],
@@ -451,8 +475,9 @@ def paper_output_t(y, tr, xc, ref, C, O, u):
             if dob else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     kix = C[G_KIX] if pint else 0.0
     gp, gpd, gpdd = gam, gdot, gddot
+    kap = 1.0
     if O[O_KAPPA]:
-        kap = thrust_scale(gam, xc[1], z1, g12, C[V_G], ref[2, 2])
+        kap = thrust_scale(gfl, xc[1], z1, g12, C[V_G], ref[2, 2])
         gp, gpd, gpdd = kap * gam, kap * gdot, kap * gddot
     tp, tq, t_r, a1, a2 = planar_law(O[O_DESIGN], O[O_YAW], y, tr, ref, gp, gpd, gpdd, ff4,
                                      C[G_KPX], C[G_KDX], C[G_KAX], C[G_KJX], C[G_KPPSI],
@@ -460,9 +485,15 @@ def paper_output_t(y, tr, xc, ref, C, O, u):
                                      kix * xc[XC_ETA_Y])
     u[1], u[2], u[3] = attitude_cancellation(y[8], y[9], y[10], tp, tq, t_r, C,
                                              O[O_CANCEL] == 1)
+    fdot = 0.0
+    if tlag:  # (R10): the observer models the lagged thrust, not the command
+        fdot = (u[0] / C[V_M] - xc[XC_THRUST]) / C[G_TAUM]
+        hx, hy = specific_thrust_xy(O[O_DESIGN], tr, kap * xc[XC_THRUST])
+        a1, a2 = hx + dist[0], hy + dist[1]
     r = rejection_derivative(z1, w, y[0] - ref[0, 0], y[1] - ref[1, 0], a1, a2, dist,
                              C[G_G21], C[G_G22], C[G_G23], aint, pint, order)
-    return dxc[0], dxc[1], dxc[2], r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]
+    return (dxc[0], dxc[1], dxc[2], r[0], r[1], r[2], r[3], r[4], r[5], r[6],
+            fdot if tlag else r[7], r[8])
 
 
 @kernel(inline=True)
@@ -479,9 +510,13 @@ def paper_state_derivative(y, xc, xt, ref, u, C, O):
     the acceleration (≈ 1 cm on the circle at 100 Hz).
     """
     z1 = y[2] - ref[2, 0]
-    a = np.cos(y[5]) * np.cos(y[6]) * u[0] / C[V_M]
+    cc = np.cos(y[5]) * np.cos(y[6])
+    a = cc * u[0] / C[V_M]
+    tlag = O[O_TLAG] != 0
+    # the vertical specific thrust flown: the held γ+, or the lagged thrust's cφcθ f (R10)
+    gfl = cc * xc[XC_THRUST] if tlag else a
     ff4 = ref[2, 4] if O[O_FF] else 0.0
-    d0, d1, d2 = estimator_derivative(z1, xc[0], xc[1], xc[2], a, ff4, C[G_G11], C[G_G12],
+    d0, d1, d2 = estimator_derivative(z1, xc[0], xc[1], xc[2], gfl, ff4, C[G_G11], C[G_G12],
                                       C[G_G13])
     aint, pint, dob = O[O_AINT] != 0, O[O_PINT] != 0, O[O_DOB] != 0
     # under eq (11) a = cθcφ T_T/m is γ+(s) of the tick
@@ -492,9 +527,10 @@ def paper_state_derivative(y, xc, xt, ref, u, C, O):
     if dob:
         dist = horizontal_disturbance(observer_states(xt), y[3], y[4], C[G_G21], C[G_G22],
                                       C[G_G23], order)
-        tm = u[0] / C[V_M]
-        if O[O_KAPPA]:
-            tm = tm * thrust_scale(a, xt[1], z1, C[G_G12], C[V_G], ref[2, 2])
+        tm = xc[XC_THRUST] if tlag else u[0] / C[V_M]
+        if O[O_KAPPA]:  # κ of the tick's estimator states and thrust flown
+            gt = cc * xt[XC_THRUST] if tlag else a
+            tm = tm * thrust_scale(gt, xt[1], z1, C[G_G12], C[V_G], ref[2, 2])
         # libm sines here (the inline sincos of attitude_trig is for the hot path)
         trig = (np.sin(y[5]), np.cos(y[5]), np.sin(y[6]), np.cos(y[6]), np.sin(y[7]),
                 np.cos(y[7]))
@@ -502,7 +538,8 @@ def paper_state_derivative(y, xc, xt, ref, u, C, O):
         ax, ay = hx + dist[0], hy + dist[1]  # (κ)γ+N + d̂ of the held command
     r = rejection_derivative(z1, w, y[0] - ref[0, 0], y[1] - ref[1, 0], ax, ay, dist,
                              C[G_G21], C[G_G22], C[G_G23], aint, pint, order)
-    return d0, d1, d2, r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]
+    fdot = (u[0] / C[V_M] - xc[XC_THRUST]) / C[G_TAUM] if tlag else r[7]  # (R10)
+    return d0, d1, d2, r[0], r[1], r[2], r[3], r[4], r[5], r[6], fdot, r[8]
 
 
 @dataclass(frozen=True)
@@ -533,8 +570,12 @@ class PaperController(Controller):
 
     @property
     def state_names(self) -> tuple[str, ...]:  # type: ignore[override]
-        """Names of the slots x[12:12 + n_states] (:data:`STATE_NAMES`)."""
-        return STATE_NAMES[:self.n_states]
+        """Names of the slots x[12:12 + n_states] (:data:`STATE_NAMES`; slot 10 is
+        ``thrust_lagged`` with thrust_lag)."""
+        names = STATE_NAMES[:self.n_states]
+        if self.options.thrust_lag:
+            names = (*names[:XC_THRUST], THRUST_STATE_NAME, *names[XC_THRUST + 1:])
+        return names
 
     @classmethod
     def published(cls) -> PaperController:
@@ -549,13 +590,14 @@ class PaperController(Controller):
         return cls(gains=PaperGains.robust(), options=PaperOptions.robust(**changes))
 
     @classmethod
-    def gusts(cls, **changes) -> PaperController:
+    def gusts(cls, tau_m: float = 0.03, **changes) -> PaperController:
         """The configuration for turbulence (docs/disturbance-rejection.md §5):
-        :meth:`PaperOptions.robust` with the observer of order 2 (``changes`` override its
-        fields) and the gains of :data:`GUST_POLES`; for a vehicle that starts near its
-        reference."""
-        return cls(gains=PaperGains.from_poles(**GUST_POLES),
-                   options=PaperOptions.robust(**{"observer_order": 2, **changes}))
+        :meth:`PaperOptions.robust` with the observer of order 2 and ``thrust_lag``
+        (``changes`` override its fields), the gains of :data:`GUST_POLES` and the believed
+        motor time constant ``tau_m`` [s]; for a vehicle that starts near its reference."""
+        gains = replace(PaperGains.from_poles(**GUST_POLES), tau_m=tau_m)
+        return cls(gains=gains, options=PaperOptions.robust(
+            **{"observer_order": 2, "thrust_lag": True, **changes}))
 
     def gain_array(self) -> np.ndarray:
         return self.gains.to_array()
@@ -584,6 +626,23 @@ class PaperController(Controller):
             for k in range(self.options.observer_order):  # d̂_k(0) = 0 (R8)
                 xc[slots[k][0]] = gk[k] * x0[3]
                 xc[slots[k][1]] = gk[k] * x0[4]
+        if self.options.thrust_lag:  # the hover thrust of the attitude, until the first
+            gravity = (belief or VehicleParams()).gravity  # command is known (below)
+            xc[XC_THRUST] = gravity / (np.cos(x0[6]) * np.cos(x0[7]))
+        return xc
+
+    @property
+    def starts_at_command(self) -> bool:  # type: ignore[override]
+        """With thrust_lag the lagged thrust starts at the first command (R10)."""
+        return self.options.thrust_lag
+
+    def start_at_command(self, xc: np.ndarray, u0: np.ndarray,
+                         belief: VehicleParams | None = None) -> np.ndarray:
+        """f(0) = T_T(0)/m̂: the motors start at the first command, and so does the law's
+        model of them (R10); u0[0] does not depend on f."""
+        xc = xc.copy()
+        if self.options.thrust_lag:
+            xc[XC_THRUST] = u0[0] / (belief or VehicleParams()).mass
         return xc
 
     @classmethod
