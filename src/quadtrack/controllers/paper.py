@@ -31,7 +31,13 @@ from .altitude import altitude_s, estimator_derivative, gamma_rates
 from .base import Controller
 from .planar import DESIGN_MODELS, YAW_MODES, planar_law, specific_thrust_xy
 from .registry import Law, controller_states, paper_measurement, store_states
-from .rejection import horizontal_disturbance, integral_weight, rejection_derivative, thrust_scale
+from .rejection import (
+    horizontal_disturbance,
+    integral_weight,
+    lagged_thrust_rate,
+    rejection_derivative,
+    thrust_scale,
+)
 from .saturation import GAMMA_READINGS, gamma_plus
 
 # --- partial measurement layout (no ż by construction) -------------------
@@ -487,7 +493,7 @@ def paper_output_t(y, tr, xc, ref, C, O, u):
                                              O[O_CANCEL] == 1)
     fdot = 0.0
     if tlag:  # (R10): the observer models the lagged thrust, not the command
-        fdot = (u[0] / C[V_M] - xc[XC_THRUST]) / C[G_TAUM]
+        fdot = lagged_thrust_rate(u[0] / C[V_M], xc[XC_THRUST], C[G_TAUM])
         hx, hy = specific_thrust_xy(O[O_DESIGN], tr, kap * xc[XC_THRUST])
         a1, a2 = hx + dist[0], hy + dist[1]
     r = rejection_derivative(z1, w, y[0] - ref[0, 0], y[1] - ref[1, 0], a1, a2, dist,
@@ -538,7 +544,7 @@ def paper_state_derivative(y, xc, xt, ref, u, C, O):
         ax, ay = hx + dist[0], hy + dist[1]  # (κ)γ+N + d̂ of the held command
     r = rejection_derivative(z1, w, y[0] - ref[0, 0], y[1] - ref[1, 0], ax, ay, dist,
                              C[G_G21], C[G_G22], C[G_G23], aint, pint, order)
-    fdot = (u[0] / C[V_M] - xc[XC_THRUST]) / C[G_TAUM] if tlag else r[7]  # (R10)
+    fdot = lagged_thrust_rate(u[0] / C[V_M], xc[XC_THRUST], C[G_TAUM]) if tlag else r[7]
     return d0, d1, d2, r[0], r[1], r[2], r[3], r[4], r[5], r[6], fdot, r[8]
 
 

@@ -138,6 +138,13 @@ def thrust_scale(gam: float, s11: float, z1: float, g12: float, g: float, zd2: f
     return min(max(k, 0.5), 2.0)
 
 
+@kernel(inline=True)
+def lagged_thrust_rate(thrust_over_m: float, f: float, tau_m: float) -> float:
+    """f' = (T_T/m̂ − f)/τ̂_m (R10): the law's model of the thrust flown, its command T_T/m̂
+    through the motors' first-order lag τ̂_m."""
+    return (thrust_over_m - f) / tau_m
+
+
 # --- linear closed loops (closed forms for the docs and the tests) -------------------------
 def altitude_integral_matrix(kp: float, kd: float, ki: float, g11: float, g12: float,
                              g13: float) -> np.ndarray:
@@ -190,6 +197,7 @@ __all__ = [
     "altitude_integral_matrix",
     "horizontal_disturbance",
     "integral_weight",
+    "lagged_thrust_rate",
     "planar_matrix",
     "rejection_derivative",
 ]
