@@ -415,7 +415,7 @@ def test_gust_poles_cut_the_turbulence_error_tenfold():
     """scenarios/gusts_dryden.toml is robust_dryden flown with ``PaperController.gusts()``
     (GUST_POLES, the observer of order 2, the lagged thrust of R10); on the same turbulence
     (seed 1) its last-10-s error is under a fifth of the robust configuration's (measured
-    0.019 m against 0.31 m) and the run settles."""
+    0.022 m against 0.31 m) and the run settles."""
     gust = qt.load_scenario("gusts_dryden")
     assert gust.controller == qt.PaperController.gusts()
     assert gust.controller == qt.PaperController(
@@ -435,8 +435,8 @@ def test_gust_poles_cut_the_turbulence_error_tenfold():
 def test_gust_poles_hold_the_circle_with_every_mismatch_at_once(mass, inertia):
     """Issue 11's goal case: the gusts configuration on the circle in moderate Dryden
     turbulence with the mass and inertia off, a 30 ms motor lag and a 10 ms measurement delay
-    at once settles, its last-10-s error under 5 cm (seed 5; measured 4.2 and 3.3 cm, the
-    worst of 12 seeds 4.2 cm on every corner). Without the lagged thrust (R10) the same poles
+    at once settles, its last-10-s error under 5 cm (seed 5; measured 4.2 and 2.9 cm, the
+    worst of 12 seeds ≤ 4.2 cm on every corner). Without the lagged thrust (R10) the same poles
     reach the tilt limit on the lighter vehicle, and so did the configuration before them
     (observer of order 3 at −10, altitude poles 2.5× the robust ones)."""
     sc = gust_circle_everything(mass, inertia, seed=5)
