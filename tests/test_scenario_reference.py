@@ -169,18 +169,15 @@ def required_values(table: DocTable, key: str | None = None) -> dict[str, Any]:
     one (a table read in two forms, [wind.dryden]: the example shows the form of ``key``),
     with the example's subtables (the gains its options need: [controller.gains])."""
     need = [k for k, r in table.rows.items() if r["default"] == "*required*"]
-    found = []
+    found, subtables = [], []
     for d in EXAMPLES:
         t = _at(d, table.path)
         top = d.get(table.path.split(".")[0], {})
         if t is not None and top.get("type") == table.type and all(k in t for k in need):
             found.append({k: v for k, v in t.items() if k in table.rows})
-    with_key = [t for t in found if key in t]
+            subtables.append({k: v for k, v in t.items() if isinstance(v, dict)})
+    with_key = [{**t, **sub} for t, sub in zip(found, subtables, strict=True) if key in t]
     if with_key:
-        for d in EXAMPLES:  # the same example's subtables
-            t = _at(d, table.path)
-            if t is not None and {k: v for k, v in t.items() if k in table.rows} == with_key[0]:
-                return {**with_key[0], **{k: v for k, v in t.items() if isinstance(v, dict)}}
         return with_key[0]
     forms = any(r["default"].startswith("*required (") for r in table.rows.values())
     if found:  # all of one form, else the required fields only
