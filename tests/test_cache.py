@@ -111,7 +111,8 @@ def test_compile_notice_says_it_when_numba_compiles_and_only_then(capsys):
 def test_an_ideal_run_compiles_no_optional_model(tmp_path):
     """Compile only what the scenario flies: with a cold cache, the paper's ideal run
     compiles neither the motors, the environment (wind, aerodynamics, disturbances), the
-    sensors nor the noise inputs, and not the other control laws."""
+    sensors nor the noise inputs, nor the law's zero-order-hold evaluation (it flies under
+    continuous control), and not the other control laws."""
     env = {**os.environ, "QUADTRACK_NUMBA_CACHE": str(tmp_path / "c")}
     code = """
 from numba.core import event
@@ -133,6 +134,7 @@ print(" ".join(sorted(compiled)))
     assert "quadtrack.controllers.paper.paper_law_output" in got
     for name in ("closedloop.motor_side", "closedloop.environment", "closedloop.measurement",
                  "model.noise_inputs.refresh_noise", "engines.fixed_step.tick_measurement",
-                 "model.wind.dryden_derivative", "model.aerodynamics.aero_wrench"):
+                 "model.wind.dryden_derivative", "model.aerodynamics.aero_wrench",
+                 "controllers.paper.paper_law_held"):
         assert "quadtrack." + name not in got, name
     assert not [g for g in got if ".geometric." in g or ".pid." in g or ".fullstate." in g]

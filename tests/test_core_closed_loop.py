@@ -46,6 +46,38 @@ def test_rk4_and_solve_ivp_agree_under_zero_order_hold(paper_scenario):
     assert np.abs(c.x - a.x).max() > 1e-3
 
 
+def test_a_held_run_in_a_loop_compiled_without_the_hold_stops_as_non_finite(paper_scenario):
+    """The law's zero-order-hold evaluation is compiled only where the engine asks for it
+    (``Flown.held``): a held run given a loop compiled without it (an engine's bug) stops
+    with a non-finite state at its first step, never with a silently wrong trajectory; the
+    same run in the loop compiled with it completes."""
+    from quadtrack.analysis import NACC, new_stats
+    from quadtrack.engines import controller_law
+    from quadtrack.engines.fixed_step import new_workspace, rk4_loop
+    from quadtrack.layout import STOP_NONE, STOP_STATE_NONFINITE
+    from quadtrack.model.flown import Flown
+
+    s = paper_scenario.with_(duration=0.05, control="zoh", control_rate=100.0)
+    assert s.hold_steps == 10
+    P, C, O = s.plant_array(), s.controller.param_array(s.belief), s.controller.option_array()
+    rk, RP = s.reference.compiled_spec()
+
+    def reason(held: bool) -> tuple[int, float]:
+        x0 = s.initial_vector()
+        Wk, K, Rb = new_workspace(x0, P, C, RP)
+        e = np.zeros((0, 1))
+        _, why, t_end, _ = rk4_loop(x0, 0, s.n_steps, s.dt, s.n_steps, s.hold_steps, 1,
+                                    s.plant_code, P, C, O, rk, RP, s.limits, np.zeros(0), e,
+                                    e, e, e, 0, s.duration, np.zeros((0, NACC)), new_stats(),
+                                    Wk, K, Rb, np.zeros(4), controller_law(s.controller),
+                                    Flown.of(P, held=held))
+        return int(why), float(t_end)
+
+    assert reason(True) == (STOP_NONE, pytest.approx(0.05))
+    assert reason(False)[0] == STOP_STATE_NONFINITE
+    assert reason(False)[1] <= s.dt
+
+
 def test_commands_ignore_vertical_velocity(paper_scenario):
     """Changing only ż changes no controller output: the law cannot read it."""
     ctrl = paper_scenario.controller

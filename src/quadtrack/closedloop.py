@@ -144,7 +144,7 @@ def loop_eval(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u
             ty = attitude_trig(xm[IPHI], xm[ITHETA], xm[IPSI])
         law_output(law, t, y, ty, ref, C, O, u_cmd, dx)
     else:
-        law_held(law, t, x_tick, x, ref, u_cmd, C, O, dx)
+        held_law(flown, law, t, x_tick, x, ref, u_cmd, C, O, dx)
     plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx, flown)
 
 
@@ -159,6 +159,28 @@ def plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx, 
     actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx)
     fe, mb = environment_forces(flown, t, x, tr, omega, P, nz, dx)
     plant_derivative_t(plant_model, x, tr, u_act, P, fe, mb, dx)
+
+
+def held_law(flown, law, t, x_tick, x, ref, u_cmd, C, O, dx) -> None:  # pragma: no cover
+    """The law's zero-order-hold evaluation (:func:`~quadtrack.controllers.registry.law_held`)
+    if ``flown`` compiles the hold, else NaN for the controller states' derivatives: a held
+    evaluation in a loop compiled without it (an engine's bug) stops the run as non-finite,
+    never silently (the model states' derivatives come after, from the plant side)."""
+    raise NotImplementedError("compiled code only")
+
+
+@compiled_overload(held_law)
+def _held_law(flown, law, t, x_tick, x, ref, u_cmd, C, O, dx):
+    if not isinstance(flown, FlownType):
+        return None
+    if flown.flown.held:
+        def impl(flown, law, t, x_tick, x, ref, u_cmd, C, O, dx):
+            law_held(law, t, x_tick, x, ref, u_cmd, C, O, dx)
+    else:
+        def impl(flown, law, t, x_tick, x, ref, u_cmd, C, O, dx):
+            for i in range(IXC, dx.shape[0]):
+                dx[i] = math.nan
+    return impl
 
 
 def actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx) -> None:  # pragma: no cover

@@ -124,7 +124,8 @@ class Simulator:
             self._x0, self._i, self._i + sc.hold_steps, sc.dt, sc.n_steps, sc.hold_steps, 1,
             self._pm, self._P, self._C, self._O, self._rk, self._RP, sc.limits, np.zeros(0),
             empty, empty, empty, empty, 0, sc.duration, np.zeros((0, NACC)), new_stats(),
-            self._Wk, self._K, self._Rb, np.zeros(4), self._law, Flown.of(self._P))
+            self._Wk, self._K, self._Rb, np.zeros(4), self._law,
+            Flown.of(self._P, held=sc.hold_steps > 0))
         self._i = int(i)
         if reason != STOP_RUNNING:
             self._status = STATUS_NAMES[STOP_STATUS[int(reason)]] if reason != STOP_NONE \

@@ -77,7 +77,8 @@ def command_at(scenario, x0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.
     Wk, K, Rb = new_workspace(x0, P, C, RP)
     rk4_loop(x0.copy(), 0, 0, scenario.dt, 0, scenario.hold_steps, 1, scenario.plant_code, P,
              C, O, rk, RP, scenario.limits, T, X, U, UC, W, 0, scenario.duration,
-             np.zeros((0, NACC)), new_stats(), Wk, K, Rb, np.zeros(4), law, Flown.of(P))
+             np.zeros((0, NACC)), new_stats(), Wk, K, Rb, np.zeros(4), law,
+             Flown.of(P, held=scenario.hold_steps > 0))
     return UC[0], W[0]
 
 
@@ -142,7 +143,7 @@ def run_rk4(scenario, *, force: bool = False,
     acc, S = np.zeros((4, NACC)), new_stats()
     Wk, K, Rb = new_workspace(x0, P, C, RP)
     progress = np.zeros(4)
-    flown = Flown.of(P)
+    flown = Flown.of(P, held=scenario.hold_steps > 0)
     stream = _Stream(sink, max(1, math.ceil((n // every + 1) / STREAM_KEEP_ROWS)),
                      x0.shape[0]) if sink else None
     i, ilog, reason = 0, 0, STOP_RUNNING

@@ -78,7 +78,7 @@ class _Loop:
     """Buffers, parameters, the noise buffer and the evaluation count for closed-loop
     evaluations from Python."""
 
-    def __init__(self, plant_model, P, C, O, ref_kind, RP, law, n: int):
+    def __init__(self, plant_model, P, C, O, ref_kind, RP, law, n: int, held: bool):
         self.args = (plant_model, P, C, O, ref_kind, RP)
         self.law = law
         self.n = n
@@ -86,7 +86,8 @@ class _Loop:
         self.u_cmd, self.omega, self.u_act = np.empty(4), np.empty(4), np.empty(4)
         self.xm = np.empty(n)
         self.nz = np.zeros(NNZ)
-        self.flown = Flown.of(self.args[1])  # the optional models flown (compile-time)
+        # the optional models flown and the zero-order hold (compile-time switches)
+        self.flown = Flown.of(self.args[1], held=held)
         self.evals = 0
 
     def set_noise(self, i: int) -> None:
@@ -232,7 +233,7 @@ def adaptive_run(x0, nsteps: int, dt: float, t_log, hold_steps: int, arrays, lim
     ``arrays`` = (plant_model, P, C, O, ref_kind, RP, law); hold_steps = 0: continuous control;
     > 0: zero-order hold over that many steps of dt. The run is integrated piecewise
     (module docstring)."""
-    loop = _Loop(*arrays, x0.shape[0])
+    loop = _Loop(*arrays, x0.shape[0], hold_steps > 0)
     P = arrays[1]
     t_final = nsteps * dt
     noisy = noise_sources(P)

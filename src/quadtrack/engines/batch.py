@@ -194,7 +194,7 @@ def _run_chunk(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
     batch_kernel(arrs["X0"], arrs["dt"], arrs["nsteps"], arrs["hold_steps"], arrs["log_every"],
                  arrs["plant_model"], arrs["P"], arrs["C"], arrs["O"], arrs["ref_kind"],
                  arrs["RP"], arrs["limits"], arrs["t_final"], reason, t_end, acc, stats, law,
-                 Flown.union(arrs["P"]))
+                 Flown.union(arrs["P"], held=bool(np.any(arrs["hold_steps"] > 0))))
     return reason, t_end, acc, stats
 
 

@@ -5,7 +5,11 @@ The true-plant array ``P`` switches each model on or off at run time
 compiled loop of an ideal run contains no motor, environment, sensor or noise code at all
 (it is not even compiled), and a run with motors compiles the motor chain only. The
 engines pass ``Flown.of(P)`` next to the control law; numba compiles (and caches) the loop
-once per law and per combination flown.
+once per law and per combination flown. One more switch is the engines' own: ``held``
+compiles the controller's zero-order-hold evaluation (its states integrated between two
+ticks), which a run under continuous control never calls; the engines set it from the run's
+hold (``Flown.of(P, held=hold_steps > 0)``), so a continuous run does not compile the held
+law (≈ 10 % of the first run's compile time).
 
 In compiled code the switches are read through overloads that pick an implementation from
 the type (the closed loop's dispatchers :func:`~quadtrack.closedloop.actuator_chain`,
@@ -80,25 +84,29 @@ class Flown:
     environment: bool = False
     sensors: bool = False
     noise: bool = False
+    held: bool = False  #: the zero-order-hold evaluation is compiled (not a model: the engine's)
 
     @classmethod
-    def of(cls, P) -> Flown:
-        """The switches of the true-plant array P (the flags its model blocks carry)."""
+    def of(cls, P, held: bool = False) -> Flown:
+        """The switches of the true-plant array P (the flags its model blocks carry), and
+        ``held``: the run is under zero-order hold (hold_steps > 0)."""
         P = np.ascontiguousarray(P, dtype=float)
         if P.shape[0] <= P_STEPS:
-            return cls()
+            return cls(held=bool(held))
         return cls(motors=bool(has_motors(P)), environment=bool(has_environment(P)),
-                   sensors=bool(has_sensors(P)), noise=bool(noise_sources(P)))
+                   sensors=bool(has_sensors(P)), noise=bool(noise_sources(P)),
+                   held=bool(held))
 
     @classmethod
-    def union(cls, rows) -> Flown:
-        """The switches of several runs' P rows flown by one compiled loop."""
+    def union(cls, rows, held: bool = False) -> Flown:
+        """The switches of several runs' P rows flown by one compiled loop (``held``: any of
+        them is under zero-order hold)."""
         fl = [cls.of(r) for r in rows]
-        return cls(*(any(getattr(f, s) for f in fl) for s in SWITCHES))
+        return cls(*(any(getattr(f, s) for f in fl) for s in SWITCHES), held=bool(held))
 
     @property
     def key(self) -> str:
-        on = [s for s in SWITCHES if getattr(self, s)]
+        on = [s for s in (*SWITCHES, "held") if getattr(self, s)]
         return "+".join(on) if on else "ideal"
 
 
