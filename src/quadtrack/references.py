@@ -130,9 +130,11 @@ def reference_eval_call(kind: int, rp, t: float, out) -> None:
 
 @kernel
 def reference_eval_many(kind: int, rp, t, out) -> None:
-    """Vectorised :func:`reference_eval` over an array of times; out has shape (n, 4, 5)."""
+    """:func:`reference_eval` over an array of times; out has shape (n, 4, 5). Through the
+    real call :func:`reference_eval_call` (for results and plots, off the hot path): a
+    third inlined copy of every reference kind cost ≈ 0.5 s of a first run's compile."""
     for i in range(t.shape[0]):
-        reference_eval(kind, rp, t[i], out[i])
+        reference_eval_call(kind, rp, t[i], out[i])
 
 
 def reference_at(traj, t: float) -> np.ndarray:
