@@ -138,3 +138,62 @@ print(" ".join(sorted(compiled)))
                  "controllers.paper.paper_law_held"):
         assert "quadtrack." + name not in got, name
     assert not [g for g in got if ".geometric." in g or ".pid." in g or ".fullstate." in g]
+
+
+_EXEC_LAW = '''
+import sys
+import numpy as np
+from numba import njit
+import quadtrack as qt
+if sys.argv[1] == "shift":  # one more numba function first: numba's ids of later ones move
+    njit(lambda v: v + 1.0)(1.0)
+SRC = """
+from numba import njit
+@njit
+def lift(t, y, xc, ref, veh, p, u, dxc):
+    u[0] = veh[0] * veh[1] * (1.0 + p[0] * (y[2] - ref[2, 0]))
+    u[1] = u[2] = u[3] = 0.0
+"""
+ns = {"__name__": "__nowhere__"}  # a namespace no module of sys.modules holds
+exec(compile(SRC, "<law>", "exec"), ns)
+law = qt.CompiledController(ns["lift"], params=np.array([0.1]))
+r = qt.simulate(qt.Scenario.paper(duration=0.2).with_(controller=law, engine="adaptive"))
+print(r.status_name, repr(float(r.x[-1, 2])))
+'''
+
+
+def test_a_law_from_a_namespace_no_module_holds_is_not_loaded_from_a_stale_cache(tmp_path):
+    """A law defined by ``exec`` in a namespace that is no importable module: its engine
+    kernels are not written to the disk cache (numba would, and a later process whose numba
+    ids differ failed to rebuild them: ``ModuleNotFoundError: No module named
+    '<dynamic>'``); every process compiles them and flies the same run."""
+    env = {**os.environ, "QUADTRACK_NUMBA_CACHE": str(tmp_path / "c")}
+    script = tmp_path / "law.py"
+    script.write_text(_EXEC_LAW)
+    runs = []
+    for mode in ("plain", "shift", "shift"):
+        out = subprocess.run([sys.executable, str(script), mode], env=env, capture_output=True,
+                             text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        assert "Traceback" not in out.stderr and "could not load" not in out.stderr
+        runs.append(out.stdout.split())
+    assert runs[0][0] == "completed" and runs[0] == runs[1] == runs[2]
+
+
+def test_a_cache_entry_that_cannot_be_loaded_is_compiled_again_with_a_word(tmp_path):
+    """A damaged cache file of a quadtrack function is a cache miss said on stderr: the
+    function is compiled again and returns the right value, no traceback."""
+    env = {**os.environ, "QUADTRACK_NUMBA_CACHE": str(tmp_path / "c")}
+    code = ("import math; from quadtrack.mathfn import _poly8 as f; "
+            "print(repr(f(0.5, 0.25, 0.0625, 0.00390625, 1.0, 2.0, 0, 0, 0, 0, 0, 0, 0)))")
+    assert _python(code, env) == ["2.0"]
+    data = list((tmp_path / "c").rglob("mathfn._poly8-*.nbc"))
+    assert data
+    for d in data:
+        d.write_bytes(b"not a pickle")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["2.0"]
+    assert "could not load the cached machine code of _poly8" in out.stderr
+    assert "Traceback" not in out.stderr

@@ -12,7 +12,10 @@ removed.
 
 Only quadtrack's own functions are redirected (a cache locator that claims the files of
 this package, placed first in numba's list): importing quadtrack leaves the cache of your
-own ``@njit(cache=True)`` functions, and numba's global ``NUMBA_CACHE_DIR``, alone.
+own ``@njit(cache=True)`` functions, and numba's global ``NUMBA_CACHE_DIR``, alone. On
+those caches two guards (:func:`_install_guards`): an engine kernel embedding a law from a
+namespace that is no importable module is not saved, and an entry that cannot be loaded is
+said on stderr and compiled again.
 """
 
 from __future__ import annotations
@@ -114,9 +117,62 @@ def _install_locator(path: str) -> None:
                 return None
             return super().from_function(py_func, py_file)
 
+        quadtrack_cache = True  # the guards below act on this locator's caches only
+
     classes = caching.CacheImpl._locator_classes
     classes[:] = [c for c in classes if c.__name__ != "QuadtrackCacheLocator"]
     classes.insert(0, QuadtrackCacheLocator)
+    _install_guards(caching)
+
+
+def _rebuildable(env) -> bool:
+    """Whether a numba environment cached to disk can be rebuilt in another process: numba
+    re-imports its module by name, so the globals must be an importable module's."""
+    mod = sys.modules.get(env.globals.get("__name__") or "")
+    return mod is not None and mod.__dict__ is env.globals
+
+
+def _install_guards(caching) -> None:
+    """Two guards on the caches of quadtrack's functions (idempotent):
+
+    * **save**: a compiled engine kernel is not written to disk when it embeds code whose
+      module cannot be imported (a user's law defined by ``exec`` or in a namespace not in
+      ``sys.modules``). numba would save it (it takes its placeholder module for a real one)
+      and a later process would fail to load it with ``ModuleNotFoundError: No module
+      named '<dynamic>'``; such a law's engine is compiled once per process instead.
+    * **load**: a cache entry that cannot be loaded (this, a damaged file) is said on
+      stderr and compiled afresh, never a traceback.
+    """
+    impl, cache = caching.CompileResultCacheImpl, caching.Cache
+    if getattr(impl.check_cachable, "quadtrack_guard", False):
+        return
+    check, load = impl.check_cachable, cache.load_overload
+
+    def check_cachable(self, cres):
+        if not check(self, cres):
+            return False
+        if not getattr(self._locator, "quadtrack_cache", False):
+            return True
+        find = getattr(cres, "_find_referenced_environments", None)
+        envs = [cres.environment, *(find() if find is not None else ())]
+        return all(e is None or _rebuildable(e) for e in envs)
+
+    def load_overload(self, sig, target_context):
+        if not getattr(self._impl.locator, "quadtrack_cache", False):
+            return load(self, sig, target_context)
+        try:
+            return load(self, sig, target_context)
+        except Exception as exc:  # any failure to load is a cache miss
+            fn = getattr(self, "_py_func", None)
+            name = getattr(fn, "__qualname__", "a function")
+            print(f"quadtrack: could not load the cached machine code of {name} "
+                  f"({type(exc).__name__}: {exc}); compiling it again", file=sys.stderr,
+                  flush=True)
+            return None
+
+    check_cachable.quadtrack_guard = True
+    impl.check_cachable = check_cachable
+    cache.load_overload = load_overload
 
 
 NOTICE = ("quadtrack: compiling the simulator for this scenario (first run only, about half "

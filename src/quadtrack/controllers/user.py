@@ -377,7 +377,8 @@ class CompiledController(_UserController):
     The law is called once from Python when the controller is made (a hover state, the
     Table-1 vehicle) to check that it compiles with the protocol's argument types and writes
     only u[0:4] and dxc[0:n_states]. Each law compiles the engine once (cached on disk:
-    a second process loads it; editing the law's file compiles it afresh).
+    a second process loads it; editing the law's file compiles it afresh; a law defined by
+    ``exec`` outside any importable module is compiled once per process, not cached).
     """
 
     calls_python = False
