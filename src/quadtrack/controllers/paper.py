@@ -37,6 +37,7 @@ from .rejection import (
     lagged_thrust_rate,
     rejection_derivative,
     thrust_scale,
+    vertical_thrust_flown,
 )
 from .saturation import GAMMA_READINGS, gamma_plus
 
@@ -467,8 +468,7 @@ def paper_output_t(y, tr, xc, ref, C, O, u):
     ff4 = 1.0 if O[O_FF] else 0.0
     g11, g12, g13 = C[G_G11], C[G_G12], C[G_G13]
     tlag = O[O_TLAG] != 0
-    # the vertical specific thrust flown: γ+ itself, or the lagged thrust's cφcθ f (R10)
-    gfl = tr[1] * tr[3] * xc[XC_THRUST] if tlag else gam
+    gfl = vertical_thrust_flown(tr[1] * tr[3], xc[XC_THRUST], gam, tlag)
     dxc = estimator_derivative(z1, xc[0], xc[1], xc[2], gfl, ff4 * ref[2, 4], g11, g12, g13)
     aint, pint, dob = O[O_AINT] != 0, O[O_PINT] != 0, O[O_DOB] != 0
     w, dw = integral_weight(gam, C[G_SIGMA], C[G_DELTA]) if aint else (0.0, 0.0)
@@ -519,8 +519,7 @@ def paper_state_derivative(y, xc, xt, ref, u, C, O):
     cc = np.cos(y[5]) * np.cos(y[6])
     a = cc * u[0] / C[V_M]
     tlag = O[O_TLAG] != 0
-    # the vertical specific thrust flown: the held γ+, or the lagged thrust's cφcθ f (R10)
-    gfl = cc * xc[XC_THRUST] if tlag else a
+    gfl = vertical_thrust_flown(cc, xc[XC_THRUST], a, tlag)  # a: the held γ+
     ff4 = ref[2, 4] if O[O_FF] else 0.0
     d0, d1, d2 = estimator_derivative(z1, xc[0], xc[1], xc[2], gfl, ff4, C[G_G11], C[G_G12],
                                       C[G_G13])
@@ -535,7 +534,7 @@ def paper_state_derivative(y, xc, xt, ref, u, C, O):
                                       C[G_G23], order)
         tm = xc[XC_THRUST] if tlag else u[0] / C[V_M]
         if O[O_KAPPA]:  # κ of the tick's estimator states and thrust flown
-            gt = cc * xt[XC_THRUST] if tlag else a
+            gt = vertical_thrust_flown(cc, xt[XC_THRUST], a, tlag)
             tm = tm * thrust_scale(gt, xt[1], z1, C[G_G12], C[V_G], ref[2, 2])
         # libm sines here (the inline sincos of attitude_trig is for the hot path)
         trig = (np.sin(y[5]), np.cos(y[5]), np.sin(y[6]), np.cos(y[6]), np.sin(y[7]),

@@ -145,6 +145,13 @@ def lagged_thrust_rate(thrust_over_m: float, f: float, tau_m: float) -> float:
     return (thrust_over_m - f) / tau_m
 
 
+@kernel(inline=True)
+def vertical_thrust_flown(cc: float, f: float, gamma: float, lagged: bool) -> float:
+    """The vertical specific thrust the law believes flown: cφcθ f of its lagged thrust f
+    (R10) with ``lagged``, else its command γ+ itself (``cc`` = cφcθ)."""
+    return cc * f if lagged else gamma
+
+
 # --- linear closed loops (closed forms for the docs and the tests) -------------------------
 def altitude_integral_matrix(kp: float, kd: float, ki: float, g11: float, g12: float,
                              g13: float) -> np.ndarray:
