@@ -33,8 +33,13 @@ def _branchy(x, n):
 
 def test_installed_on_this_numba():
     # the numba the package pins has the internals the patches were written for
-    assert patches.INSTALLED == {"inline_copy", "config_eq"}
+    assert patches.INSTALLED == {"inline_copy", "config_eq", "live_map"}
     assert icc.copy.__name__ == patches._SHIM_NAME
+    from numba.core import analysis, ir_utils
+    from numba.parfors import parfor
+    assert analysis.compute_live_map is ir_utils.compute_live_map is patches.compute_live_map
+    assert parfor.compute_live_map is patches.compute_live_map
+    assert patches.NUMBA_LIVE_MAP.__module__ == "numba.core.analysis"
 
 
 def _copy_blocks(the_ir, deep):
@@ -121,3 +126,63 @@ def test_opt_out_leaves_numba_alone():
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                        check=True)
     assert r.stdout.split() == ["[]", "True"]
+
+
+def _random_flow(rng, n: int, nvars: int):
+    """A random control-flow graph of n blocks (all reachable from block 0, with loops, self
+    loops and several exits) and random use and definition sets."""
+    from numba.core.controlflow import CFGraph
+
+    g = CFGraph()
+    for i in range(n):
+        g.add_node(i)
+    for i in range(1, n):
+        g.add_edge(int(rng.integers(0, i)), i)  # a tree from the entry: all reachable
+    for _ in range(int(rng.integers(0, 2 * n))):
+        g.add_edge(int(rng.integers(0, n)), int(rng.integers(0, n)))  # loops, joins
+    g.set_entry_point(0)
+    g.process()
+    names = [f"v{k}" for k in range(nvars)]
+    use = {i: set(rng.choice(names, size=rng.integers(0, 6))) for i in range(n)}
+    dfn = {i: set(rng.choice(names, size=rng.integers(0, 6))) for i in range(n)}
+    return g, {i: None for i in range(n)}, use, dfn
+
+
+def test_live_map_is_numbas_on_random_graphs():
+    """The bit-set liveness gives numba's sets exactly, on 300 random graphs."""
+    rng = np.random.default_rng(11)
+    nonempty = 0
+    for _ in range(300):
+        g, blocks, use, dfn = _random_flow(rng, int(rng.integers(1, 40)),
+                                           int(rng.integers(1, 60)))
+        want = patches.NUMBA_LIVE_MAP(g, blocks, use, dfn)
+        got = patches.compute_live_map(g, blocks, use, dfn)
+        assert got == want
+        assert list(got) == list(want)  # the same blocks, in the same order
+        nonempty += sum(bool(v) for v in want.values())
+    assert nonempty > 1000  # the sample exercises the fix points
+
+
+def test_live_map_is_numbas_in_a_real_compile(monkeypatch):
+    """Every liveness numba asks for while compiling (and inlining) a function with loops and
+    branches: the patched result equals numba's own."""
+    from numba.core import analysis, ir_utils
+
+    calls = []
+
+    def both(cfg, blocks, use, dfn):
+        want = patches.NUMBA_LIVE_MAP(cfg, blocks, use, dfn)
+        got = patches.compute_live_map(cfg, blocks, use, dfn)
+        calls.append(got == want and sum(map(len, want.values())))
+        return want
+
+    monkeypatch.setattr(analysis, "compute_live_map", both)
+    monkeypatch.setattr(ir_utils, "compute_live_map", both)
+    inner = njit(inline="always")(_branchy)
+
+    @njit
+    def outer(x, n):
+        return inner(x, n) + inner(-x, n + 1)
+
+    assert outer(2.25, 9) == _branchy(2.25, 9) + _branchy(-2.25, 10)
+    assert len(calls) > 5 and all(c is not False for c in calls) and sum(calls) > 50

@@ -1,4 +1,4 @@
-"""Two compile-time fixes to numba internals: same IR and machine code, less time to get it.
+"""Three compile-time fixes to numba internals: same IR and machine code, less time to get it.
 
 A first run spends most of its time in numba's Python-side passes, and two of their costs
 grow faster than the code does (measured on the paper's first run, benchmarks/README.md,
@@ -18,6 +18,13 @@ grow faster than the code does (measured on the paper's first run, benchmarks/RE
   ~10⁵ comparisons of ~60 options a first run. :func:`install_config_eq` compares the
   options set explicitly (an option set in neither has its default in both), with the
   same result.
+* **Liveness computed on sets of variable names.** ``numba.core.analysis.compute_live_map``
+  (behind every dead-code removal and every ``del`` placement, ≈ 1,000 calls a first run)
+  runs its two fix points on Python sets: each pass unions, block by block, sets that hold
+  most of the function's variables (3.5 s of a cold paper run). :func:`install_live_map`
+  runs the same fix points on the same sets held as the bits of Python integers (0.3 s) and
+  returns the same sets (the least fixed point does not depend on the visiting order;
+  tests/test_numba_patches.py compares the two on random graphs and on real compiles).
 
 Installed on import of :mod:`quadtrack.jit` (they then serve any numba code in the
 process); ``QUADTRACK_NUMBA_PATCHES=0`` leaves numba untouched, and a numba whose internals
@@ -30,8 +37,9 @@ import copy
 import os
 import sys
 import types
+from collections import defaultdict
 
-#: What :func:`install` patched in this process: "inline_copy", "config_eq".
+#: What :func:`install` patched in this process: "inline_copy", "config_eq", "live_map".
 INSTALLED: set[str] = set()
 
 _SHIM_NAME = "quadtrack_inline_copy"
@@ -115,12 +123,114 @@ def install_config_eq() -> bool:
     return True
 
 
+#: numba's own ``compute_live_map``, once :func:`install_live_map` has replaced it (tests).
+NUMBA_LIVE_MAP = None
+
+
+def compute_live_map(cfg, blocks, var_use_map, var_def_map):
+    """``numba.core.analysis.compute_live_map`` (the variables alive at each block's entry),
+    its fix points run on variable sets held as the bits of Python integers: the same
+    reachable definitions (forward, in topological order) and the same liveness (backward,
+    a variable alive in a block is alive at the end of each predecessor it reaches and does
+    not define there); returns a dict of sets, as numba's."""
+    index: dict = {}
+    names: list = []
+
+    def bits(vs) -> int:
+        b = 0
+        for v in vs:
+            i = index.get(v)
+            if i is None:
+                i = index[v] = len(names)
+                names.append(v)
+            b |= 1 << i
+        return b
+
+    use: dict = {}
+    dfn: dict = {}
+
+    def used(o) -> int:
+        b = use.get(o)
+        if b is None:
+            b = use[o] = bits(var_use_map[o])
+        return b
+
+    def defined(o) -> int:
+        b = dfn.get(o)
+        if b is None:
+            b = dfn[o] = bits(var_def_map[o])
+        return b
+
+    order = list(cfg.topo_order())
+    succs = {o: [s for s, _ in cfg.successors(o)] for o in order}
+    reach: dict = defaultdict(int)
+    changed = True
+    while changed:  # the definitions (or uses) reaching each block's entry
+        changed = False
+        for o in order:
+            r = reach[o] | defined(o) | used(o)
+            if r != reach[o]:
+                reach[o], changed = r, True
+            for s in succs[o]:
+                n = reach[s] | r
+                if n != reach[s]:
+                    reach[s], changed = n, True
+    live = {o: used(o) for o in blocks.keys()}
+    preds = {o: [p for p, _ in cfg.predecessors(o)] for o in order}
+    order.reverse()
+    changed = True
+    while changed:  # push each block's live variables back to its predecessors
+        changed = False
+        for o in order:
+            lv = live[o]
+            for p in preds[o]:
+                n = live[p] | (lv & reach[p] & ~defined(p))
+                if n != live[p]:
+                    live[p], changed = n, True
+    out = {}
+    for o, b in live.items():
+        vs = set()
+        while b:
+            low = b & -b
+            vs.add(names[low.bit_length() - 1])
+            b ^= low
+        out[o] = vs
+    return out
+
+
+def install_live_map() -> bool:
+    """Replace numba's ``compute_live_map`` where numba calls it (the analysis module and the
+    two modules that import it by name) with :func:`compute_live_map`; False if this
+    numba's function is not the one the patch was written for."""
+    try:
+        from numba.core import analysis, ir_utils
+        from numba.parfors import parfor
+    except ImportError:  # pragma: no cover - another numba
+        return False
+    orig = analysis.compute_live_map
+    if orig is compute_live_map:
+        return True
+    code = getattr(orig, "__code__", None)
+    if code is None or code.co_varnames[:4] != ("cfg", "blocks", "var_use_map",
+                                                "var_def_map") or not {
+            "def_reach", "liveness", "fix_point"} <= set(code.co_varnames + code.co_cellvars):
+        return False  # pragma: no cover - another numba
+    global NUMBA_LIVE_MAP
+    NUMBA_LIVE_MAP = orig
+    for mod in (analysis, ir_utils, parfor):
+        if getattr(mod, "compute_live_map", None) is orig:
+            mod.compute_live_map = compute_live_map
+    return True
+
+
 def install() -> set[str]:
-    """Install both patches unless ``QUADTRACK_NUMBA_PATCHES=0``; returns :data:`INSTALLED`."""
+    """Install the patches unless ``QUADTRACK_NUMBA_PATCHES=0``; returns :data:`INSTALLED`."""
     if os.environ.get("QUADTRACK_NUMBA_PATCHES", "1").strip() == "0":
         return INSTALLED
     if install_inline_copy():
         INSTALLED.add("inline_copy")
     if install_config_eq():
         INSTALLED.add("config_eq")
+    if install_live_map():
+        INSTALLED.add("live_map")
     return INSTALLED
