@@ -35,8 +35,15 @@ from quadtrack.controllers.paper import GUST_POLES
 from quadtrack.model.motors import MotorModel
 from quadtrack.model.sensors import SensorModel
 
-#: the mismatch corners: (mass factor, inertia factor)
-CORNERS = ((1.2, 1.3), (0.8, 0.7), (1.2, 0.7), (0.8, 1.3))
+
+def corners(dm: float, dj: float = 0.3) -> tuple[tuple[float, float], ...]:
+    """The mismatch corners (mass factor, inertia factor) for mass ± dm, inertia ± dj, in
+    the order ++, −−, +−, −+."""
+    return ((1 + dm, 1 + dj), (1 - dm, 1 - dj), (1 + dm, 1 - dj), (1 - dm, 1 + dj))
+
+
+#: the goal's corners: mass ±20 %, inertia ±30 %
+CORNERS = corners(0.2)
 
 
 def error(sc: qt.Scenario) -> float:
@@ -84,7 +91,7 @@ MARGINS = (("the goal's case", 0.03, 10, 0.2), ("ideal motors", None, 10, 0.2),
 def _margin(job: tuple[tuple, int]) -> str:
     (label, tau, delay_ms, dm), seeds = job
     worst = []
-    for a, b in ((1 + dm, 1.3), (1 - dm, 0.7), (1 + dm, 0.7), (1 - dm, 1.3)):
+    for a, b in corners(dm):
         runs = []
         for k in range(seeds):
             sc = dryden(k)(mismatched(CIRCLE.with_(controller=qt.PaperController.gusts()), a,
