@@ -127,6 +127,19 @@ def install_config_eq() -> bool:
 NUMBA_LIVE_MAP = None
 
 
+class _Bits(dict):
+    """A block's variable set of ``source`` as an integer's bits, made when first asked for
+    (numba reads the use and definition maps only for the blocks its fix points visit)."""
+
+    def __init__(self, source, bits) -> None:
+        super().__init__()
+        self.source, self.bits = source, bits
+
+    def __missing__(self, block) -> int:
+        b = self[block] = self.bits(self.source[block])
+        return b
+
+
 def compute_live_map(cfg, blocks, var_use_map, var_def_map):
     """``numba.core.analysis.compute_live_map`` (the variables alive at each block's entry),
     its fix points run on variable sets held as the bits of Python integers: the same
@@ -146,21 +159,7 @@ def compute_live_map(cfg, blocks, var_use_map, var_def_map):
             b |= 1 << i
         return b
 
-    use: dict = {}
-    dfn: dict = {}
-
-    def used(o) -> int:
-        b = use.get(o)
-        if b is None:
-            b = use[o] = bits(var_use_map[o])
-        return b
-
-    def defined(o) -> int:
-        b = dfn.get(o)
-        if b is None:
-            b = dfn[o] = bits(var_def_map[o])
-        return b
-
+    use, dfn = _Bits(var_use_map, bits), _Bits(var_def_map, bits)
     order = list(cfg.topo_order())
     succs = {o: [s for s, _ in cfg.successors(o)] for o in order}
     reach: dict = defaultdict(int)
@@ -168,14 +167,14 @@ def compute_live_map(cfg, blocks, var_use_map, var_def_map):
     while changed:  # the definitions (or uses) reaching each block's entry
         changed = False
         for o in order:
-            r = reach[o] | defined(o) | used(o)
+            r = reach[o] | dfn[o] | use[o]
             if r != reach[o]:
                 reach[o], changed = r, True
             for s in succs[o]:
                 n = reach[s] | r
                 if n != reach[s]:
                     reach[s], changed = n, True
-    live = {o: used(o) for o in blocks.keys()}
+    live = {o: use[o] for o in blocks.keys()}
     preds = {o: [p for p, _ in cfg.predecessors(o)] for o in order}
     order.reverse()
     changed = True
@@ -184,7 +183,7 @@ def compute_live_map(cfg, blocks, var_use_map, var_def_map):
         for o in order:
             lv = live[o]
             for p in preds[o]:
-                n = live[p] | (lv & reach[p] & ~defined(p))
+                n = live[p] | (lv & reach[p] & ~dfn[p])
                 if n != live[p]:
                     live[p], changed = n, True
     out = {}
