@@ -329,21 +329,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "geometric, PID), merged into --out's results")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
-    if args.batches_only:
-        results = json.loads(Path(args.out).read_text())
-        _batches(results, args)
-        print(_fmt({**results, "paper": {}, "compile": None, "models": None}))
-        Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
-        print(f"wrote {args.out}")
-        return 0
-    if args.laws_only:
-        results = json.loads(Path(args.out).read_text())
-        for law in ("geometric", "pid"):
-            results[f"batch_{law}"] = bench_batch(args.batch_sizes, args.batch_repeats, law,
-                                                  RIGID)
-        print(_fmt(results))
-        Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
-        print(f"wrote {args.out}")
+    if args.batches_only or args.laws_only:
+        results = _previous(Path(args.out), ap)
+        if args.batches_only:
+            _batches(results, args)
+        else:
+            for law in ("geometric", "pid"):
+                results[f"batch_{law}"] = bench_batch(args.batch_sizes, args.batch_repeats,
+                                                      law, RIGID)
+        print(_fmt({"paper": {}, "compile": None, "models": None, **results}))
+        _write(Path(args.out), results)
         return 0
     results: dict = {"machine": _machine()}
     results["paper"] = bench_paper(args.rounds, args.repeats, args.adaptive_zoh_repeats)
@@ -354,9 +349,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     _batches(results, args)
     results["machine"]["loadavg_at_end"] = os.getloadavg()
     print(_fmt(results))
-    Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    _write(Path(args.out), results)
     return 0
+
+
+def _previous(out: Path, ap: argparse.ArgumentParser) -> dict:
+    """The results the partial modes merge into: --out's, or a new set if it does not exist
+    yet (a file that is not a results file is an error, left as it is)."""
+    if not out.exists():
+        return {"machine": _machine()}
+    try:
+        results = json.loads(out.read_text())
+    except (OSError, ValueError) as exc:
+        ap.error(f"--out {out}: not a results file to merge into ({exc})")
+    if not isinstance(results, dict):
+        ap.error(f"--out {out}: not a results file to merge into (a JSON object)")
+    return results
+
+
+def _write(out: Path, results: dict) -> None:
+    """Write the results whole or not at all (a temporary file renamed over --out)."""
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(json.dumps(results, indent=2) + "\n")
+    tmp.replace(out)
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":
