@@ -57,6 +57,33 @@ def test_stores_into_a_lane_column_are_kept():
     assert np.count_nonzero(buf) == LANES
 
 
+def test_lane_options_are_compile_time_constants():
+    """A group's options (lane_jit.LaneOptions) read as constants in a lane kernel: the
+    values at global (constant) and run-time indices, len, one compilation per option set,
+    and, for a constant index, no load at all in the compiled function (LLVM can drop the
+    code of an option that is off: the lanes compute no select for it)."""
+    from numba import njit
+
+    from quadtrack.engines.lane_jit import LaneOptions
+
+    @njit
+    def read(O, k):
+        return O[G_TEST], O[k], len(O)
+
+    @njit
+    def flag(O):
+        return 2.5 if O[G_TEST] != 0 else -1.0
+
+    a, b = LaneOptions(np.array([0, 0, 0, 7, 1])), LaneOptions([0, 0, 0, 0, 1])
+    assert read(a, 4) == (7, 1, 5) and read(b, 3) == (0, 0, 5)
+    assert flag(a) == 2.5 and flag(b) == -1.0
+    assert len(flag.signatures) == 2  # the values are part of the type
+    for sig in flag.signatures:
+        ir = flag.inspect_llvm(sig)
+        body = ir[ir.index("define"):]
+        assert " load " not in body.split("\n}\n")[0]
+
+
 def _jitter(base, n: int, seed: int, dpos: float = 1.5, deul: float = 0.15,
             duration: float = 8.0) -> list:
     rng = np.random.default_rng(seed)
@@ -219,7 +246,7 @@ def test_auto_uses_a_compiled_lane_kernel_and_does_not_compile_one_for_a_short_b
     run_batch(runs)
     assert calls  # auto took the lanes: the kernel is there
     calls.clear()
-    monkeypatch.setattr(batch, "lanes_compiled", lambda arrs, law: False)
+    monkeypatch.setattr(batch, "uncompiled_option_sets", lambda arrs, law: 1)
     run_batch(runs)
     assert not calls  # a short batch does not compile a lane kernel
 

@@ -73,10 +73,10 @@ from .lane_jit import LANES
 from .lanes import (
     group_key,
     lane_eligible,
-    lanes_compiled,
     lanes_supported,
     probe_run,
     run_lane_groups,
+    uncompiled_option_sets,
 )
 
 METRIC_KEYS = ("rms", "peak", "last_quarter_max", "last_10s_max")
@@ -207,9 +207,10 @@ def _compile_law(arrs: dict[str, np.ndarray], law) -> None:
 
 #: Values of ``run_batch(engine=...)``.
 ENGINES = ("auto", "lanes", "scalar")
-#: Runs a batch must have for ``engine="auto"`` to compile a lane kernel it does not find in
-#: the cache (≈ 30 s once per law and set of models; the lanes save ≈ 5 ms a paper run, so
-#: from ≈ 5,000 runs on it pays back within the batch, and every later batch is faster).
+#: Runs a batch must have, per lane kernel it would compile, for ``engine="auto"`` to compile
+#: lane kernels it does not find in the cache (≈ 30 s once per law, set of models and option
+#: set; the lanes save ≈ 5 ms a paper run, so from ≈ 5,000 runs on it pays back within the
+#: batch, and every later batch is faster).
 LANES_COMPILE_RUNS = 5000
 #: Runs a lane group must have for ``engine="auto"`` to run it on the lane engine (a group
 #: costs as much as ≈ L / 2 scalar runs, whatever its size: benchmarks/README.md).
@@ -418,8 +419,9 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
     ``engine``: ``"lanes"`` runs every run the lane engine can (:mod:`.lanes`: lockstep
     groups vectorised across runs; continuous control, compiled laws) on it, ``"scalar"``
     none, ``"auto"`` (default) those of a lane group with at least :data:`LANES_MIN` runs
-    in the chunk (fewer would mostly fill padding lanes), if the lane kernel is compiled
-    already (in numba's cache) or the batch has :data:`LANES_COMPILE_RUNS` runs or more.
+    in the chunk (fewer would mostly fill padding lanes), if the lane kernels (one per law,
+    set of models and option set) are compiled already (in numba's cache) or the batch has
+    :data:`LANES_COMPILE_RUNS` runs or more per kernel to compile.
     """
     from . import controller_law, run_adaptive, run_rk4
 
@@ -484,13 +486,16 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
                         if arrs is None:
                             arrs = pack([batch_runs[k] for k in compiled])
                         kkey = (*key, kind)
+                        if kind == "lanes":  # a lane kernel per option set
+                            kkey = (*kkey, *sorted({r.tobytes() for r in arrs["O"]}))
                         if kkey not in ready:  # compile first, then restart the bar's clock
                             if bar is not None:
                                 bar.set_description(f"batch (loading the {key[0]} kernel)")
                             t_c = time.perf_counter()
-                            if kind == "lanes" and engine == "auto" and n < LANES_COMPILE_RUNS \
-                                    and not lanes_compiled(arrs, laws[key]):
-                                kind = "scalar"  # a short batch: not worth a first compilation
+                            missing = (uncompiled_option_sets(arrs, laws[key])
+                                       if kind == "lanes" and engine == "auto" else 0)
+                            if missing and n < LANES_COMPILE_RUNS * missing:
+                                kind = "scalar"  # a short batch: not worth the compilations
                                 kkey = (*key, kind)
                             if kind == "lanes" and not lanes_supported(laws[key], key[1], arrs):
                                 kind = "scalar"

@@ -105,6 +105,66 @@ def _unbox_rows(typ, obj, c):
     return NativeValue(c.context.get_dummy_value())
 
 
+class LaneOptions:
+    """A lane group's option array (the law's ``O``, int64) as a compile-time constant: its
+    numba type carries the values, so in the lane kernels ``O[k]`` is a constant and LLVM
+    drops the code of the options that are off. The scalar engines branch on them (cheap);
+    a vectorised lane loop cannot branch and would compute every option's code for every
+    lane and select (measured: the paper's stage 1.3× slower, docs/accelerators.md). One
+    lane kernel is compiled per law, set of models *and* option set."""
+
+    def __init__(self, values) -> None:
+        self.values = tuple(int(v) for v in values)
+
+
+class LaneOptionsType(nbtypes.Type):
+    def __init__(self, values: tuple[int, ...]) -> None:
+        self.values = values
+        super().__init__(name=f"LaneOptions{values}")
+
+
+@typeof_impl.register(LaneOptions)
+def _typeof_options(val: LaneOptions, c) -> LaneOptionsType:
+    return LaneOptionsType(val.values)
+
+
+register_model(LaneOptionsType)(models.OpaqueModel)
+
+
+@unbox(LaneOptionsType)
+def _unbox_options(typ, obj, c):
+    return NativeValue(c.context.get_dummy_value())
+
+
+@overload(operator.getitem, prefer_literal=True)
+def _options_getitem(o, k):
+    if not isinstance(o, LaneOptionsType):
+        return None
+    vals = o.values
+    if isinstance(k, nbtypes.IntegerLiteral):
+        v = vals[k.literal_value]
+
+        def const(o, k):
+            return v
+        return const
+    if isinstance(k, nbtypes.Integer):  # a run-time index: the constant tuple's entry
+        def impl(o, k):
+            return vals[k]
+        return impl
+    return None
+
+
+@overload(len)
+def _options_len(o):
+    if isinstance(o, LaneOptionsType):
+        n = len(o.values)
+
+        def impl(o):
+            return n
+        return impl
+    return None
+
+
 class LaneColumnType(nbtypes.Type):
     """numba type of (array, lane, offset, stop): element j is ``arr[(off + j)·L + lane]``
     for 0 <= j < stop − off (the index is not checked, negative indices are not supported)."""

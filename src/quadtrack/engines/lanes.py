@@ -48,6 +48,7 @@ from ..references import reference_eval_call
 from .fixed_step import step_outcome
 from .lane_jit import (
     LANES,
+    LaneOptions,
     LaneRows,
     lane_column,
     lane_kernel,
@@ -314,9 +315,10 @@ def lanes_kernel(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP,
                  measured, rows, law, flown) -> None:
     """The groups of a batch in parallel (``prange`` over groups). Per group g (rows of the
     inputs): X[g], Pl[g], Cl[g], LIMS[g] … as in :func:`lane_loop`; every group shares
-    law and models, and each its own O, reference and time grid (rows of O, RP …)."""
+    law, models and options O (a :class:`~.lane_jit.LaneOptions`: one kernel per option
+    set), and each has its own reference and time grid (rows of RP …)."""
     for g in prange(X.shape[0]):
-        lane_loop(X[g], nsteps[g], dt[g], log_every[g], plant_model[g], Pl[g], Cl[g], O[g],
+        lane_loop(X[g], nsteps[g], dt[g], log_every[g], plant_model[g], Pl[g], Cl[g], O,
                   ref_kind[g], RP[g], LIMS[g], t_final[g], settle_tol[g], wlo[g], whi[g],
                   Wk[g], SI[g], acc[g], S[g], reason[g], t_end[g], active[g], noisy[g],
                   measured[g] > 0.5, rows, law, flown)
@@ -341,11 +343,26 @@ def _flat(rows: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(rows.T).ravel()
 
 
+def option_sets(arrs: dict[str, np.ndarray]) -> list[np.ndarray]:
+    """The packed runs' indices by option set (rows of O), in order of first appearance:
+    each set is flown by a lane kernel of its own (:class:`~.lane_jit.LaneOptions`)."""
+    sets: dict[bytes, list[int]] = {}
+    for k in range(arrs["O"].shape[0]):
+        sets.setdefault(arrs["O"][k].tobytes(), []).append(k)
+    return [np.array(v) for v in sets.values()]
+
+
+def _subset(arrs: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, np.ndarray]:
+    return {k: v[idx] for k, v in arrs.items()}
+
+
 def _kernel_args(arrs: dict[str, np.ndarray], law
                  ) -> tuple[tuple, tuple[np.ndarray, ...], list[list[int]]]:
     """(the arguments of :func:`lanes_kernel`, the outputs among them: reason, t_end, acc,
-    stats, the runs of each group) for packed runs."""
+    stats, the runs of each group) for packed runs of one option set."""
     N, n = arrs["X0"].shape
+    if N and np.any(arrs["O"] != arrs["O"][0]):
+        raise ValueError("lane kernel arguments: the runs must share one option set")
     groups: dict[tuple, list[int]] = {}
     for k in range(N):
         groups.setdefault(group_key(arrs, k), []).append(k)
@@ -382,7 +399,7 @@ def _kernel_args(arrs: dict[str, np.ndarray], law
     Wk = np.zeros((G, workspace_size(n)))
     SI = np.zeros((G, 2 * L), dtype=np.int64)
     args = (X, arrs["nsteps"][first], arrs["dt"][first], arrs["log_every"][first],
-            arrs["plant_model"][first], Pl, Cl, arrs["O"][first], arrs["ref_kind"][first],
+            arrs["plant_model"][first], Pl, Cl, LaneOptions(arrs["O"][0]), arrs["ref_kind"][first],
             arrs["RP"][first], LIMS, t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason,
             t_end, active, noisy, measured, LaneRows(n), law, Flown.union(arrs["P"]))
     return args, (reason, t_end, acc, S), lanes
@@ -392,18 +409,19 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
     """(reason, t_end, acc, stats) of the packed runs (:func:`quadtrack.engines.batch.pack`)
     of one law and one set of models, every run :func:`lane_eligible`: grouped by
     :func:`group_key`, padded to whole groups (the padding lanes copy a run and are not
-    reported), all groups in parallel."""
+    reported); the groups of an option set in parallel, one option set after the other."""
     N = arrs["X0"].shape[0]
-    args, (reason, t_end, acc, S), lanes = _kernel_args(arrs, law)
-    lanes_kernel(*args)
     out_reason = np.empty(N, dtype=np.int64)
     out_t = np.empty(N)
     out_acc = np.empty((N, 4, NACC))
     out_S = np.empty((N, NSTAT))
-    for g, m in enumerate(lanes):
-        k = len(m)
-        out_reason[m], out_t[m] = reason[g, :k], t_end[g, :k]
-        out_acc[m], out_S[m] = acc[g, :k], S[g, :k]
+    for idx in option_sets(arrs):
+        args, (reason, t_end, acc, S), lanes = _kernel_args(_subset(arrs, idx), law)
+        lanes_kernel(*args)
+        for g, m in enumerate(lanes):
+            k, runs = len(m), idx[m]
+            out_reason[runs], out_t[runs] = reason[g, :k], t_end[g, :k]
+            out_acc[runs], out_S[runs] = acc[g, :k], S[g, :k]
     return out_reason, out_t, out_acc, out_S
 
 
@@ -418,29 +436,52 @@ def probe_run(arrs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return one
 
 
+def lanes_probe(arrs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """:func:`probe_run` for the lane engine: the first run of each option set, zero steps
+    (a lane kernel is compiled per option set)."""
+    one = {k: v[[int(i[0]) for i in option_sets(arrs)]].copy() for k, v in arrs.items()}
+    one["nsteps"][:] = 0
+    return one
+
+
+def uncompiled_option_sets(arrs: dict[str, np.ndarray], law) -> int:
+    """How many of these packed runs' option sets have no lane kernel (for their law and
+    models) compiled in this process or in numba's disk cache: running them on lanes would
+    compile that many kernels. Reads numba's dispatcher cache (internal API): every set
+    counts as uncompiled where it cannot tell."""
+    probe = lanes_probe(arrs)
+    sets = option_sets(probe)
+    missing = 0
+    for idx in sets:
+        args, _, _ = _kernel_args(_subset(probe, idx), law)
+        try:
+            sig = tuple(lanes_kernel.typeof_pyval(a) for a in args)
+            if sig in lanes_kernel.overloads or \
+                    lanes_kernel._cache.load_overload(sig, lanes_kernel.targetctx) is not None:
+                continue
+        except Exception:  # another numba: do not guess
+            return len(sets)
+        missing += 1
+    return missing
+
+
 def lanes_compiled(arrs: dict[str, np.ndarray], law) -> bool:
-    """True if the lane kernel for these packed runs' law and models is compiled in this
-    process or in numba's disk cache (so running them on lanes costs no compilation). Reads
-    numba's dispatcher cache (internal API): False where it cannot tell."""
-    args, _, _ = _kernel_args(probe_run(arrs), law)
-    try:
-        sig = tuple(lanes_kernel.typeof_pyval(a) for a in args)
-        if sig in lanes_kernel.overloads:
-            return True
-        return lanes_kernel._cache.load_overload(sig, lanes_kernel.targetctx) is not None
-    except Exception:  # another numba: do not guess
-        return False
+    """True if the lane kernels for these packed runs' law, models and option sets are all
+    compiled in this process or in numba's disk cache (so running them on lanes costs no
+    compilation)."""
+    return uncompiled_option_sets(arrs, law) == 0
 
 
 def lanes_supported(law, flown_key: str, arrs: dict[str, np.ndarray]) -> bool:
-    """Compile (or load) the lane kernel for ``law`` and these models with a zero-step group;
+    """Compile (or load) the lane kernels for ``law``, these models and option sets with
+    zero-step groups;
     False (with a warning, once) if the law cannot be compiled for lanes (the scalar batch
     kernel then runs it: same numbers, slower)."""
     key = (law.key, flown_key)
     if key in _UNSUPPORTED:
         return False
     try:
-        run_lane_groups(probe_run(arrs), law)
+        run_lane_groups(lanes_probe(arrs), law)
     except Exception as exc:  # a numba typing or lowering error: the law's code
         from numba.core.errors import NumbaError
 
