@@ -1,4 +1,5 @@
-"""What each real-world model adds to the paper run's time (best of N, one process).
+"""What each real-world model adds to the paper run's time (best of N, one process, rows
+taken in turn).
 
     .venv/bin/python benchmarks/model_costs.py            # 15 repeats per row
     .venv/bin/python benchmarks/model_costs.py 40
@@ -13,6 +14,7 @@ measured value: what it costs is drawing the noise, not its effect on the flight
 
 from __future__ import annotations
 
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -50,15 +52,20 @@ def main() -> int:
     scen = rows()
     for s in scen.values():
         run_rk4(s)
-    base = None
-    for name, s in scen.items():
-        best = float("inf")
-        for _ in range(repeats):
+    names = list(scen)
+    times: dict[str, list[float]] = {k: [] for k in names}
+    # round robin, the order rotated each repeat: every row sees the same spells of a
+    # noisy host (rows timed one after the other gave ratios that followed its drift)
+    for r in range(repeats):
+        for name in names[r % len(names):] + names[:r % len(names)]:
             t0 = time.perf_counter()
-            run_rk4(s)
-            best = min(best, time.perf_counter() - t0)
-        base = base or best
-        print(f"{name:34s} {1e3 * best:6.2f} ms  ({best / base:.2f}× ideal)", flush=True)
+            run_rk4(scen[name])
+            times[name].append(time.perf_counter() - t0)
+    best0, med0 = min(times["ideal"]), statistics.median(times["ideal"])
+    for name in names:
+        best, med = min(times[name]), statistics.median(times[name])
+        print(f"{name:34s} {1e3 * best:6.2f} ms  ({best / best0:.2f}× ideal; median "
+              f"{1e3 * med:6.2f} ms, {med / med0:.2f}×)", flush=True)
     return 0
 
 
