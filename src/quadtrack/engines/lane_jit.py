@@ -86,23 +86,28 @@ class LaneRows:
         self.n = int(n)
 
 
-class LaneRowsType(nbtypes.Type):
-    def __init__(self, n: int) -> None:
-        self.n = n
-        super().__init__(name=f"LaneRows({n})")
+class _ConstantType(nbtypes.Type):
+    """numba type of a Python object that carries a compile-time constant ``value`` (in the
+    type's name, so numba compiles and caches one function per value); at run time the
+    argument is a dummy."""
+
+    def __init__(self, value) -> None:
+        self.value = value
+        super().__init__(name=f"{type(self).__name__.removesuffix('Type')}({value!r})")
 
 
-@typeof_impl.register(LaneRows)
-def _typeof_rows(val: LaneRows, c) -> LaneRowsType:
-    return LaneRowsType(val.n)
+def _register_constant(cls: type, numba_type: type, attr: str) -> None:
+    """Type instances of ``cls`` as ``numba_type(obj.<attr>)``, passed as a dummy."""
+    typeof_impl.register(cls)(lambda val, c: numba_type(getattr(val, attr)))
+    register_model(numba_type)(models.OpaqueModel)
+    unbox(numba_type)(lambda typ, obj, c: NativeValue(c.context.get_dummy_value()))
 
 
-register_model(LaneRowsType)(models.OpaqueModel)
+class LaneRowsType(_ConstantType):
+    """:class:`LaneRows` in compiled code: ``value`` the row count."""
 
 
-@unbox(LaneRowsType)
-def _unbox_rows(typ, obj, c):
-    return NativeValue(c.context.get_dummy_value())
+_register_constant(LaneRows, LaneRowsType, "n")
 
 
 class LaneOptions:
@@ -117,30 +122,18 @@ class LaneOptions:
         self.values = tuple(int(v) for v in values)
 
 
-class LaneOptionsType(nbtypes.Type):
-    def __init__(self, values: tuple[int, ...]) -> None:
-        self.values = values
-        super().__init__(name=f"LaneOptions{values}")
+class LaneOptionsType(_ConstantType):
+    """:class:`LaneOptions` in compiled code: ``value`` the tuple of option values."""
 
 
-@typeof_impl.register(LaneOptions)
-def _typeof_options(val: LaneOptions, c) -> LaneOptionsType:
-    return LaneOptionsType(val.values)
-
-
-register_model(LaneOptionsType)(models.OpaqueModel)
-
-
-@unbox(LaneOptionsType)
-def _unbox_options(typ, obj, c):
-    return NativeValue(c.context.get_dummy_value())
+_register_constant(LaneOptions, LaneOptionsType, "values")
 
 
 @overload(operator.getitem, prefer_literal=True)
 def _options_getitem(o, k):
     if not isinstance(o, LaneOptionsType):
         return None
-    vals = o.values
+    vals = o.value
     if isinstance(k, nbtypes.IntegerLiteral):
         v = vals[k.literal_value]
 
@@ -157,7 +150,7 @@ def _options_getitem(o, k):
 @overload(len)
 def _options_len(o):
     if isinstance(o, LaneOptionsType):
-        n = len(o.values)
+        n = len(o.value)
 
         def impl(o):
             return n
@@ -222,7 +215,7 @@ def lane_column(arr, col, rows=None):  # pragma: no cover - compiled only
 @overload(lane_column, inline="always")
 def _lane_column(arr, col, rows=None):
     if isinstance(rows, LaneRowsType):
-        n = rows.n
+        n = rows.value
 
         def impl(arr, col, rows=None):
             return _make_column(arr, col, 0, n)

@@ -1,0 +1,120 @@
+"""Batch speed of this checkout against an older commit, both in one process, timed in turn.
+
+    .venv/bin/python benchmarks/ab_batches.py 39a0307                 # the paper's batch
+    .venv/bin/python benchmarks/ab_batches.py 39a0307 --kind models --rounds 6
+    .venv/bin/python benchmarks/ab_batches.py 39a0307 --kind geometric --scenario rigid
+
+On a shared host whose speed drifts by 2× within minutes, whole processes timed in pairs
+spread too widely to show a 20 % change. Here the older commit's ``src/quadtrack`` is
+extracted (``git archive``) and imported under another name (``quadtrack_b``: the package
+imports itself relatively, and its numba cache is keyed by its own source), the same runs
+are built with each package, both kernels are compiled or loaded first, and then the two
+``run_batch(runs, engine=...)`` calls alternate, the order swapped each round. Prints runs/s
+(median and max of the rounds) and the median of the per-round ratios new / old.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+KINDS = ("paper", "models", "geometric", "pid")
+
+
+def _runs(pkg: str, scenario: str, kind: str, n: int) -> list:
+    """``n`` runs of ``scenario`` with varied initial states, built by package ``pkg``."""
+    import numpy as np
+
+    qt = importlib.import_module(pkg)
+    sim = importlib.import_module(pkg + ".simulation")
+    base = qt.load_scenario(scenario)
+    if kind in ("geometric", "pid"):
+        base = base.with_(controller=qt.GeometricController() if kind == "geometric"
+                          else qt.CascadedPIDController())
+    if kind == "models":  # the "every model on" row of run_benchmarks.py
+        mot = importlib.import_module(pkg + ".model.motors")
+        aero = importlib.import_module(pkg + ".model.aerodynamics")
+        wind = importlib.import_module(pkg + ".model.wind")
+        sens = importlib.import_module(pkg + ".model.sensors")
+        base = base.with_(motors=mot.MotorModel(0.03), aero=aero.AeroParams.typical(),
+                          wind=wind.WindModel(constant=(3.0, 0.0, 0.0),
+                                              dryden=wind.DrydenParams.moderate(10.0)),
+                          sensors=sens.SensorModel.motion_capture())
+    rng = np.random.default_rng(1)
+    runs = []
+    for i in range(n):
+        b = base.initial
+        s = base.with_(initial=sim.InitialState(
+            position=tuple(np.add(b.position, rng.uniform(-2.0, 2.0, 3))),
+            euler=tuple(np.add(b.euler, rng.uniform(-0.2, 0.2, 3)))))
+        runs.append(s.with_(seed=i) if kind == "models" else s)
+    return runs
+
+
+def _measure(args: argparse.Namespace) -> int:
+    fns = {}
+    for pkg in ("quadtrack", "quadtrack_b"):
+        eng = importlib.import_module(pkg + ".engines")
+        runs = _runs(pkg, args.scenario, args.kind, args.runs)
+        t0 = time.perf_counter()
+        eng.run_batch(runs[:4], engine=args.engine)  # compile or load the kernels
+        print(f"{pkg}: kernels ready in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        fns[pkg] = (lambda e, r: lambda: e.run_batch(r, engine=args.engine, chunk=256))(eng,
+                                                                                       runs)
+    rate: dict[str, list[float]] = {k: [] for k in fns}
+    for r in range(args.rounds):
+        for pkg in (("quadtrack", "quadtrack_b") if r % 2 == 0 else ("quadtrack_b", "quadtrack")):
+            t0 = time.perf_counter()
+            fns[pkg]()
+            rate[pkg].append(args.runs / (time.perf_counter() - t0))
+    new, old = rate["quadtrack"], rate["quadtrack_b"]
+    ratio = statistics.median(a / b for a, b in zip(new, old, strict=True))
+    print(f"{args.kind} ({args.scenario}, N = {args.runs}, {args.rounds} rounds, "
+          f"engine {args.engine}): new {statistics.median(new):.1f} runs/s (max "
+          f"{max(new):.1f}), {args.old} {statistics.median(old):.1f} (max {max(old):.1f}); "
+          f"new / old per round, median {ratio:.3f}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("old", help="the older commit (any git revision)")
+    ap.add_argument("--kind", choices=KINDS, default="paper")
+    ap.add_argument("--scenario", default="paper", help="scenario name or file (default paper)")
+    ap.add_argument("--runs", type=int, default=256)
+    ap.add_argument("--rounds", type=int, default=8)
+    ap.add_argument("--engine", choices=("lanes", "scalar", "auto"), default="lanes")
+    ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.runs < 4 or args.rounds < 2:
+        ap.error("--runs must be >= 4 and --rounds >= 2")
+    if args.inner:
+        return _measure(args)
+    with tempfile.TemporaryDirectory() as tmp:
+        tar = Path(tmp) / "old.tar"
+        with tar.open("wb") as fh:
+            done = subprocess.run(["git", "-C", str(ROOT), "archive", args.old, "src/quadtrack"],
+                                  stdout=fh, stderr=subprocess.PIPE, text=False)
+        if done.returncode != 0:
+            ap.error(f"git archive {args.old}: {done.stderr.decode().strip()}")
+        with tarfile.open(tar) as tf:
+            tf.extractall(tmp, filter="data")
+        (Path(tmp) / "src" / "quadtrack").rename(Path(tmp) / "quadtrack_b")
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), tmp,
+                                             env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+        return subprocess.call([sys.executable, __file__, *(argv or sys.argv[1:]), "--inner"],
+                               env=env)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
