@@ -148,6 +148,9 @@ def test_lanes_equal_scalar_run_by_run(both):
     # the batch exercises stops mid-run, not only completed runs
     assert {"diverged", "tilt_limit"} <= set(scal.outcomes())
     a, b = lane.metrics_array(), scal.metrics_array()
+    # and the attitude-priority desaturation (both sides of it in the lanes' vectorised
+    # loop): a circle_rigid run saturates its rotors
+    assert np.nanmax(b[:, METRIC_COLUMNS.index("rotor_saturation_time")]) > 0
     ev = [METRIC_COLUMNS.index(c) for c in EVENTS]
     cont = [j for j in range(len(METRIC_COLUMNS)) if j not in ev]
     both_nan = np.isnan(a) & np.isnan(b)

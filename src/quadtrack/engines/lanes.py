@@ -24,6 +24,7 @@ sends the rest to the scalar batch kernel.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 
 import numpy as np
 from numba import prange
@@ -428,20 +429,19 @@ def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
 _UNSUPPORTED: set[tuple[str, str]] = set()
 
 
-def probe_run(arrs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The first of these packed runs alone, with zero steps: running it compiles (or loads)
-    the kernel the runs need and simulates nothing."""
-    one = {k: v[:1].copy() for k, v in arrs.items()}
+def probe_run(arrs: dict[str, np.ndarray], runs: Sequence[int] | np.ndarray = (0,)
+              ) -> dict[str, np.ndarray]:
+    """Some of these packed runs (``runs``, default the first) alone, with zero steps:
+    running them compiles (or loads) the kernel the runs need and simulates nothing."""
+    one = {k: v[list(runs)].copy() for k, v in arrs.items()}
     one["nsteps"][:] = 0
     return one
 
 
 def lanes_probe(arrs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """:func:`probe_run` for the lane engine: the first run of each option set, zero steps
-    (a lane kernel is compiled per option set)."""
-    one = {k: v[[int(i[0]) for i in option_sets(arrs)]].copy() for k, v in arrs.items()}
-    one["nsteps"][:] = 0
-    return one
+    """:func:`probe_run` for the lane engine: the first run of each option set (a lane
+    kernel is compiled per option set)."""
+    return probe_run(arrs, [int(idx[0]) for idx in option_sets(arrs)])
 
 
 def uncompiled_option_sets(arrs: dict[str, np.ndarray], law) -> int:
@@ -449,11 +449,10 @@ def uncompiled_option_sets(arrs: dict[str, np.ndarray], law) -> int:
     models) compiled in this process or in numba's disk cache: running them on lanes would
     compile that many kernels. Reads numba's dispatcher cache (internal API): every set
     counts as uncompiled where it cannot tell."""
-    probe = lanes_probe(arrs)
-    sets = option_sets(probe)
+    sets = option_sets(arrs)
     missing = 0
     for idx in sets:
-        args, _, _ = _kernel_args(_subset(probe, idx), law)
+        args, _, _ = _kernel_args(probe_run(arrs, idx[:1]), law)
         try:
             sig = tuple(lanes_kernel.typeof_pyval(a) for a in args)
             if sig in lanes_kernel.overloads or \
@@ -474,9 +473,8 @@ def lanes_compiled(arrs: dict[str, np.ndarray], law) -> bool:
 
 def lanes_supported(law, flown_key: str, arrs: dict[str, np.ndarray]) -> bool:
     """Compile (or load) the lane kernels for ``law``, these models and option sets with
-    zero-step groups;
-    False (with a warning, once) if the law cannot be compiled for lanes (the scalar batch
-    kernel then runs it: same numbers, slower)."""
+    zero-step groups; False (with a warning, once) if the law cannot be compiled for lanes
+    (the scalar batch kernel then runs it: same numbers, slower)."""
     key = (law.key, flown_key)
     if key in _UNSUPPORTED:
         return False
