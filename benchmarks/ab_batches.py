@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/ab_batches.py 39a0307                 # the paper's batch
     .venv/bin/python benchmarks/ab_batches.py 39a0307 --kind models --rounds 6
     .venv/bin/python benchmarks/ab_batches.py 39a0307 --kind geometric --scenario rigid
+    .venv/bin/python benchmarks/ab_batches.py 59770fe --single --runs 20   # one run at a time
 
 On a shared host whose speed drifts by 2× within minutes, whole processes timed in pairs
 spread too widely to show a 20 % change. Here the older commit's ``src/quadtrack`` is
@@ -11,6 +12,8 @@ imports itself relatively, and its numba cache is keyed by its own source), the 
 are built with each package, both kernels are compiled or loaded first, and then the two
 ``run_batch(runs, engine=...)`` calls alternate, the order swapped each round. Prints runs/s
 (median and max of the rounds) and the median of the per-round ratios new / old.
+``--single`` times ``run_rk4`` of the scenario itself, ``--runs`` times per round, instead
+of a batch (issue 11: "the ideal paper run stays within 5 % of today's time").
 """
 
 from __future__ import annotations
@@ -27,19 +30,21 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-KINDS = ("paper", "models", "geometric", "pid")
+KINDS = ("paper", "models", "sensors", "geometric", "pid")
 
 
-def _runs(pkg: str, scenario: str, kind: str, n: int) -> list:
-    """``n`` runs of ``scenario`` with varied initial states, built by package ``pkg``."""
-    import numpy as np
-
+def _base(pkg: str, scenario: str, kind: str):
+    """The scenario flown with the law and models of ``kind``, built by package ``pkg``."""
     qt = importlib.import_module(pkg)
-    sim = importlib.import_module(pkg + ".simulation")
-    base = qt.load_scenario(scenario)
+    shipped = ROOT / "scenarios" / f"{scenario}.toml"  # older commits load files only
+    base = importlib.import_module(pkg + ".config").load_scenario(
+        shipped if shipped.is_file() else scenario)
     if kind in ("geometric", "pid"):
         base = base.with_(controller=qt.GeometricController() if kind == "geometric"
                           else qt.CascadedPIDController())
+    if kind == "sensors":  # motion-capture sensor errors alone
+        sens = importlib.import_module(pkg + ".model.sensors")
+        base = base.with_(sensors=sens.SensorModel.motion_capture())
     if kind == "models":  # the "every model on" row of run_benchmarks.py
         mot = importlib.import_module(pkg + ".model.motors")
         aero = importlib.import_module(pkg + ".model.aerodynamics")
@@ -49,6 +54,15 @@ def _runs(pkg: str, scenario: str, kind: str, n: int) -> list:
                           wind=wind.WindModel(constant=(3.0, 0.0, 0.0),
                                               dryden=wind.DrydenParams.moderate(10.0)),
                           sensors=sens.SensorModel.motion_capture())
+    return base
+
+
+def _runs(pkg: str, scenario: str, kind: str, n: int) -> list:
+    """``n`` runs of ``scenario`` with varied initial states, built by package ``pkg``."""
+    import numpy as np
+
+    sim = importlib.import_module(pkg + ".simulation")
+    base = _base(pkg, scenario, kind)
     rng = np.random.default_rng(1)
     runs = []
     for i in range(n):
@@ -56,15 +70,34 @@ def _runs(pkg: str, scenario: str, kind: str, n: int) -> list:
         s = base.with_(initial=sim.InitialState(
             position=tuple(np.add(b.position, rng.uniform(-2.0, 2.0, 3))),
             euler=tuple(np.add(b.euler, rng.uniform(-0.2, 0.2, 3)))))
-        runs.append(s.with_(seed=i) if kind == "models" else s)
+        runs.append(s.with_(seed=i) if kind in ("models", "sensors") else s)
     return runs
+
+
+def _single(eng, run, n: int):
+    """``n`` runs of ``run`` one after the other on the compiled RK4 engine."""
+    def go() -> None:
+        for _ in range(n):
+            eng.run_rk4(run)
+    return go
 
 
 def _measure(args: argparse.Namespace) -> int:
     fns = {}
     for pkg in ("quadtrack", "quadtrack_b"):
         eng = importlib.import_module(pkg + ".engines")
-        runs = _runs(pkg, args.scenario, args.kind, args.runs)
+        try:
+            runs = ([_base(pkg, args.scenario, args.kind)] if args.single
+                    else _runs(pkg, args.scenario, args.kind, args.runs))
+        except (ImportError, AttributeError) as exc:  # an old commit without that model
+            print(f"ab_batches: {pkg} cannot build --kind {args.kind}: {exc}", file=sys.stderr)
+            return 2
+        if args.single:
+            t0 = time.perf_counter()
+            eng.run_rk4(runs[0])
+            print(f"{pkg}: kernel ready in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+            fns[pkg] = _single(eng, runs[0], args.runs)
+            continue
         t0 = time.perf_counter()
         eng.run_batch(runs[:4], engine=args.engine)  # compile or load the kernels
         print(f"{pkg}: kernels ready in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
@@ -78,6 +111,13 @@ def _measure(args: argparse.Namespace) -> int:
             rate[pkg].append(args.runs / (time.perf_counter() - t0))
     new, old = rate["quadtrack"], rate["quadtrack_b"]
     ratio = statistics.median(a / b for a, b in zip(new, old, strict=True))
+    if args.single:
+        print(f"{args.kind} ({args.scenario}), one run at a time, {args.runs} per round, "
+              f"{args.rounds} rounds: new {1e3 / max(new):.2f} ms best ("
+              f"{1e3 / statistics.median(new):.2f} median), {args.old} {1e3 / max(old):.2f} "
+              f"ms best ({1e3 / statistics.median(old):.2f} median); time new / old per "
+              f"round, median {1 / ratio:.3f}")
+        return 0
     print(f"{args.kind} ({args.scenario}, N = {args.runs}, {args.rounds} rounds, "
           f"engine {args.engine}): new {statistics.median(new):.1f} runs/s (max "
           f"{max(new):.1f}), {args.old} {statistics.median(old):.1f} (max {max(old):.1f}); "
@@ -93,6 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=256)
     ap.add_argument("--rounds", type=int, default=8)
     ap.add_argument("--engine", choices=("lanes", "scalar", "auto"), default="lanes")
+    ap.add_argument("--single", action="store_true",
+                    help="time run_rk4 of one run (--runs per round) instead of a batch")
     ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.runs < 4 or args.rounds < 2:

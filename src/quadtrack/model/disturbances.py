@@ -121,7 +121,10 @@ class Disturbance:
 def profile_at(t: float, params, off: int):
     """The 3-vector c + H(t − t_s) s + a sin(ω t + φ) of the profile at ``off``, time t [s]."""
     h = 1.0 if t >= params[off + P_STEP_TIME] else 0.0
-    s, _ = sincos(params[off + P_SIN_FREQ] * t + params[off + P_SIN_PHASE])
+    s = 0.0  # the sine only where the sinusoid has an amplitude
+    if (params[off + P_SIN_AMP] != 0.0 or params[off + P_SIN_AMP + 1] != 0.0
+            or params[off + P_SIN_AMP + 2] != 0.0):
+        s, _ = sincos(params[off + P_SIN_FREQ] * t + params[off + P_SIN_PHASE])
     return (params[off + P_CONST] + h * params[off + P_STEP] + s * params[off + P_SIN_AMP],
             params[off + P_CONST + 1] + h * params[off + P_STEP + 1]
             + s * params[off + P_SIN_AMP + 1],

@@ -21,7 +21,7 @@ from .flown import (
     noise_sources,  # noqa: F401  (re-exported)
 )
 from .noise import normal
-from .sensors import NSENSOR, measurement_error
+from .sensors import NSENSOR, measurement_noise
 from .wind import D_SEED, NWIND, dryden_noise_at_index
 
 #: Noise channels of the motor-command noise (one per rotor).
@@ -50,9 +50,7 @@ def draw_dryden(P, k, nz) -> None:
 @kernel
 def draw_sensors(P, k, nz) -> None:
     """The sensor errors of control tick k into nz."""
-    out = nz[NZ_SENS:NZ_SENS + 12]  # unpacked at literal indices: no switch over a tuple
-    (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], out[9], out[10],
-     out[11]) = measurement_error(P[P_SENS + 1:P_SENS + 1 + NSENSOR], k)
+    measurement_noise(P[P_SENS + 1:P_SENS + 1 + NSENSOR], k, nz[NZ_SENS:NZ_SENS + 12])
 
 
 @kernel

@@ -136,11 +136,8 @@ def pair_error(params, seed: int, i: int, tick: int):
     """Errors of plant states i and i + 1 (i even) at control tick ``tick``:
     b + σ·(the two normals of :func:`~.noise.normal_pair` (seed, CHANNEL_SENSORS + i, tick)).
 
-    A real call (LLVM may still inline it): once per channel pair and control period (12
-    numba-inlined copies of the generator cost seconds of compile time). Without noise on
-    either channel it is the biases alone (no logarithm)."""
-    if params[S_SIGMA + i] == 0.0 and params[S_SIGMA + i + 1] == 0.0:
-        return params[S_BIAS + i], params[S_BIAS + i + 1]
+    Branch-free (a channel without noise is b + 0·n = b exactly: n is always finite), so
+    the loop over the six pairs in :func:`measurement_error_into` vectorises."""
     n0, n1 = normal_pair(seed, CHANNEL_SENSORS + i, tick)
     return (params[S_BIAS + i] + params[S_SIGMA + i] * n0,
             params[S_BIAS + i + 1] + params[S_SIGMA + i + 1] * n1)
@@ -154,33 +151,22 @@ def channel_error(params, seed: int, i: int, tick: int) -> float:
 
 
 @kernel
-def measurement_error_seeded(params, seed: int, tick: int):
-    """Additive error of the 12 plant states (layout order) at ``tick``, given seed."""
-    # a run-time 0: called with literal indices, numba would compile pair_error once
-    # per literal value (measured: 4 s instead of 0.8 s)
-    o = tick - tick
-    e0, e1 = pair_error(params, seed, o + IX, tick)
-    e2, e3 = pair_error(params, seed, o + IZ, tick)
-    e4, e5 = pair_error(params, seed, o + IVY, tick)
-    e6, e7 = pair_error(params, seed, o + IPHI, tick)
-    e8, e9 = pair_error(params, seed, o + IPSI, tick)
-    e10, e11 = pair_error(params, seed, o + IQ, tick)
-    return e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11
+def measurement_noise(params, tick: int, out) -> None:
+    """The additive error of the 12 plant states (layout order) at control tick ``tick``
+    into out[0:12] [m, m/s, rad, rad/s]: bias + noise sample of index ``tick`` with the
+    seed of ``params``. One loop over the six channel pairs (one copy of the generator,
+    compiled once; the compiler draws the pairs side by side)."""
+    seed = int(params[S_SEED])
+    for j in range(NPLANT // 2):
+        out[2 * j], out[2 * j + 1] = pair_error(params, seed, 2 * j, tick)
 
 
 @kernel
 def measurement_error(params, tick: int):
-    """Additive error (12-tuple, layout order) at control tick ``tick`` [m, m/s, rad,
-    rad/s]: bias + noise sample of index ``tick`` with the seed of ``params``."""
-    return measurement_error_seeded(params, int(params[S_SEED]), tick)
-
-
-@kernel
-def measurement_noise(params, tick: int, out) -> None:
-    """Write the additive error at ``tick`` into out[0:12] (layout order)."""
-    seed = int(params[S_SEED])
-    for i in range(NPLANT):
-        out[i] = channel_error(params, seed, i, tick)
+    """:func:`measurement_noise` as a 12-tuple (tests and analysis)."""
+    e = np.empty(NPLANT)
+    measurement_noise(params, tick, e)
+    return (e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], e[11])
 
 
 @kernel
@@ -193,8 +179,6 @@ def delay_periods(params) -> int:
 def measurement_errors(params, tick0: int, n: int):
     """(n, 12) errors of ticks tick0 … tick0 + n − 1 (tests and analysis)."""
     out = np.empty((n, NPLANT))
-    seed = int(params[S_SEED])
     for k in range(n):
-        for i in range(NPLANT):
-            out[k, i] = channel_error(params, seed, i, tick0 + k)
+        measurement_noise(params, tick0 + k, out[k])
     return out

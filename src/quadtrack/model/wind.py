@@ -384,7 +384,9 @@ def gust_shape(tau: float, rise: float, hold: float) -> float:
 @kernel
 def wind_deterministic(t: float, params):
     """Mean + sinusoid + gust wind (north, east, down) [m/s] at time t [s]."""
-    s, _ = sincos(params[W_SIN_FREQ] * t + params[W_SIN_PHASE])
+    s = 0.0  # the sine only where the sinusoid has an amplitude (ideal and mean winds skip it)
+    if params[W_SIN_AMP] != 0.0 or params[W_SIN_AMP + 1] != 0.0 or params[W_SIN_AMP + 2] != 0.0:
+        s, _ = sincos(params[W_SIN_FREQ] * t + params[W_SIN_PHASE])
     g = gust_shape(t - params[W_GUST_START], params[W_GUST_RISE], params[W_GUST_HOLD])
     return (params[W_CONST] + s * params[W_SIN_AMP] + g * params[W_GUST_AMP],
             params[W_CONST + 1] + s * params[W_SIN_AMP + 1] + g * params[W_GUST_AMP + 1],
