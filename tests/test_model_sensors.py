@@ -249,3 +249,35 @@ def test_numpy_inputs_are_accepted_and_frozen_to_tuples():
     m = SensorModel(position_bias=np.array([1.0, 2.0, 3.0]), seed=np.int64(7))
     assert m.position_bias == (1.0, 2.0, 3.0) and m.seed == 7
     assert hash(m) == hash(SensorModel(position_bias=(1.0, 2.0, 3.0), seed=7))
+
+
+def test_sensor_draw_holds_the_attitude_errors_sines_and_the_angle_sum_gives_the_measured_trig():
+    """draw_sensors stores sin e and cos e − 1 of the three attitude errors beside them; the
+    measured attitude's trig by the angle sum (what continuous control evaluates instead of
+    three more sines) equals the trig of x + e to a few ulp, and zero errors give the
+    state's trig exactly (bit for bit)."""
+    from quadtrack.layout import NNZ, NZ_SENS, NZ_SENS_TRIG, P_SENS
+    from quadtrack.model.noise_inputs import draw_sensors
+    from quadtrack.model.rotations import attitude_trig, attitude_trig_shifted
+    from quadtrack.simulation import Scenario
+
+    m = SensorModel(attitude_noise=0.05, attitude_bias=(0.01, -0.02, 0.3), seed=3)
+    P = Scenario(sensors=m).plant_array()
+    rng = np.random.default_rng(4)
+    worst = 0.0
+    for k in range(200):
+        buf = np.zeros(NNZ)
+        draw_sensors(P, k, buf)
+        e = buf[NZ_SENS + IPHI:NZ_SENS + IPHI + 3]
+        np.testing.assert_array_equal(e, np.array(measurement_error(
+            P[P_SENS + 1:P_SENS + 1 + NSENSOR], k))[IPHI:IPHI + 3])
+        se = buf[NZ_SENS_TRIG:NZ_SENS_TRIG + 6]
+        np.testing.assert_allclose(se[0::2], np.sin(e), rtol=0, atol=1e-16)
+        np.testing.assert_allclose(se[1::2], np.cos(e) - 1.0, rtol=0, atol=2e-16)
+        a = rng.uniform(-1.5, 1.5, 3)
+        tr = attitude_trig(*a)
+        got = np.array(attitude_trig_shifted(tr, tuple(se)))
+        want = np.array(attitude_trig(*(a + e)))
+        worst = max(worst, float(np.max(np.abs(got - want))))
+        assert attitude_trig_shifted(tr, (0.0,) * 6) == tr
+    assert worst < 1e-15

@@ -11,7 +11,7 @@ import pytest
 from scipy import signal
 
 import quadtrack as qt
-from quadtrack.closedloop import MODE_FRESH, loop_call
+from quadtrack.closedloop import MEASURE_GIVEN, MODE_FRESH, loop_call
 from quadtrack.engines import _arrays, compiled_reference
 from quadtrack.layout import IDRY, IMOT, NNZ, P_SENS, P_WIND, V_WMAX, V_WMIN
 from quadtrack.model.actuator import allocate_speeds_signed
@@ -113,9 +113,9 @@ def _controller_at(sc: qt.Scenario, t: float, x_meas: np.ndarray) -> np.ndarray:
     rk, RP = compiled_reference(sc)
     n = x_meas.shape[0]
     u, w, ua, dx = np.empty(4), np.empty(4), np.empty(4), np.empty(n)
-    loop_call(MODE_FRESH, float(t), x_meas.copy(), x_meas.copy(), False, True, x_meas.copy(),
-              True, rk, RP, np.empty((4, 5)), pm, P, C, O, np.zeros(NNZ), u, w, ua, dx,
-              sc.controller.law, Flown.of(P))
+    loop_call(MODE_FRESH, float(t), x_meas.copy(), x_meas.copy(), False, MEASURE_GIVEN,
+              x_meas.copy(), True, rk, RP, np.empty((4, 5)), pm, P, C, O, np.zeros(NNZ), u, w,
+              ua, dx, sc.controller.law, Flown.of(P))
     return u
 
 

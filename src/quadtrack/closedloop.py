@@ -51,6 +51,7 @@ from .layout import (
     NZ_DRY,
     NZ_MOT,
     NZ_SENS,
+    NZ_SENS_TRIG,
     P_AERO,
     P_DIST,
     P_MOT,
@@ -72,7 +73,13 @@ from .model.aerodynamics import NAERO, aero_wrench
 from .model.disturbances import NDIST, disturbance_at
 from .model.flown import Flown, FlownType, has_environment, has_motors
 from .model.motors import motor_command, motor_derivative
-from .model.rotations import attitude_trig, body_to_earth, earth_to_body, rotation_rows_t
+from .model.rotations import (
+    attitude_trig,
+    attitude_trig_shifted,
+    body_to_earth,
+    earth_to_body,
+    rotation_rows_t,
+)
 from .model.rotors import wrench_from_squared_speeds_scalar
 from .model.vehicle import plant_derivative_t
 from .model.wind import D_ON, NWIND, dryden_derivative, wind_velocity
@@ -80,6 +87,11 @@ from .references import reference_eval
 
 MODE_FRESH = 0  # the controller evaluated at (t, x): command and controller-state derivatives
 MODE_HELD = 1  # zero-order hold: command held, controller states integrate the held tick
+
+# what the law reads (``measured`` of :func:`loop_eval`); a bool True is MEASURE_GIVEN
+MEASURE_TRUTH = 0  # the state x itself
+MEASURE_GIVEN = 1  # a measurement xm of its own (a zero-order-hold tick, maybe delayed)
+MEASURE_NOISY = 2  # xm = x + the held sensor errors of nz (continuous control)
 
 
 @kernel
@@ -101,7 +113,8 @@ def closed_loop_eval(t, x, xm, plant_model, P, C, O, ref_kind, RP, nz, ref, u_cm
     """ẋ of the full closed loop at (t, x) under continuous control; also fills ref, u_cmd,
     omega and u_act (``xm``: scratch for the measurement when sensors are on)."""
     measured = bool(P[P_SENS] > 0.5)
-    loop_call(MODE_FRESH, float(t), x, xm, measured, measured, x, True, ref_kind, RP, ref,
+    loop_call(MODE_FRESH, float(t), x, xm, measured,
+              MEASURE_NOISY if measured else MEASURE_TRUTH, x, True, ref_kind, RP, ref,
               plant_model, P, C, O, nz, u_cmd, omega, u_act, dx, law,
               Flown.of(P) if flown is None else flown)
 
@@ -124,9 +137,10 @@ def loop_eval(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u
 
     ``law``: the controller's compiled law (:class:`~quadtrack.controllers.registry.Law`),
     resolved when the caller is compiled. MODE_FRESH: the controller is evaluated on ``xm``
-    if ``measured`` (sensor errors, a delayed tick) else on x, for the reference ``ref`` at
-    t; it fills u_cmd and the controller-state derivatives, and the actuator chain fills
-    omega and u_act.
+    if ``measured`` (MEASURE_GIVEN: a tick's measurement, maybe delayed; MEASURE_NOISY:
+    xm = x + the sensor errors held in ``nz``, whose attitude sines follow from x's by the
+    angle sum) else on x (MEASURE_TRUTH), for the reference ``ref`` at t; it fills u_cmd
+    and the controller-state derivatives, and the actuator chain fills omega and u_act.
     MODE_HELD (zero-order hold between ticks): the command u_cmd (and, without motor lags,
     omega and u_act) are the tick's; the controller's states integrate with the
     measurement x_tick and reference ``ref`` of the tick.
@@ -140,7 +154,11 @@ def loop_eval(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u
     if fresh:
         y = xm if measured else x
         ty = tr
-        if measured:
+        if measured == MEASURE_NOISY:  # the errors are constant: sines by the angle sum
+            ty = attitude_trig_shifted(tr, (nz[NZ_SENS_TRIG], nz[NZ_SENS_TRIG + 1],
+                                            nz[NZ_SENS_TRIG + 2], nz[NZ_SENS_TRIG + 3],
+                                            nz[NZ_SENS_TRIG + 4], nz[NZ_SENS_TRIG + 5]))
+        elif measured:
             ty = attitude_trig(xm[IPHI], xm[ITHETA], xm[IPSI])
         law_output(law, t, y, ty, ref, C, O, u_cmd, dx)
     else:

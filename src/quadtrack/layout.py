@@ -105,8 +105,11 @@ P_STEPS = P_SENS + NSENS_BLOCK  # wind steps, sensor steps, motor-noise seed
 NP = P_STEPS + 3
 
 # --- noise buffer ---------------------------------------------------------------
-NZ_DRY, NZ_SENS, NZ_MOT = 0, 3, 15
-NNZ = 19
+# sensors: the 12 errors (layout order), then sin e and cos e − 1 of the three attitude
+# errors (φ, θ, ψ; zeros: no error), for the measured attitude's sines by the angle sum
+NZ_DRY, NZ_SENS, NZ_MOT = 0, 3, 21
+NZ_SENS_TRIG = NZ_SENS + 12
+NNZ = 25
 
 # --- plant translational models -------------------------------------------
 PLANT_EQ9 = 0  # the paper's eq (9): m Ẍ = R·[0, 0, -T_T] + m g e3

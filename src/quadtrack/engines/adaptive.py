@@ -26,6 +26,9 @@ from scipy.optimize import brentq
 
 from .. import _interrupt
 from ..closedloop import (
+    MEASURE_GIVEN,
+    MEASURE_NOISY,
+    MEASURE_TRUTH,
     MODE_FRESH,
     MODE_HELD,
     command_check,
@@ -102,7 +105,8 @@ class _Loop:
     def _fresh(self, t: float, x: np.ndarray, dx: np.ndarray) -> None:
         pm, P, C, O, rk, RP = self.args
         measured = bool(P[P_SENS] > 0.5)
-        loop_call(MODE_FRESH, float(t), x, self.xm, measured, measured, x, True, rk, RP,
+        loop_call(MODE_FRESH, float(t), x, self.xm, measured,
+                  MEASURE_NOISY if measured else MEASURE_TRUTH, x, True, rk, RP,
                   self.ref, pm, P, C, O, self.nz, self.u_cmd, self.omega, self.u_act, dx,
                   self.law, self.flown)
 
@@ -122,8 +126,8 @@ class _Loop:
         dx = np.empty(self.n)
         pm, P, C, O, rk, RP = self.args
         ua, om = ua.copy(), om.copy()
-        loop_call(MODE_HELD, float(t), x, x_tick, False, False, x_tick, False, rk, RP, ref, pm,
-                  P, C, O, self.nz, uc, om, ua, dx, self.law, self.flown)
+        loop_call(MODE_HELD, float(t), x, x_tick, False, MEASURE_TRUTH, x_tick, False, rk, RP,
+                  ref, pm, P, C, O, self.nz, uc, om, ua, dx, self.law, self.flown)
         return dx, ua, om
 
     def held_rhs(self, x_tick, ref, uc, ua, om):
@@ -343,7 +347,8 @@ def _sample_at(loop: _Loop, t, x, x_tick):
     dx = np.empty(loop.n)
     ref = loop.reference(t)
     uc, om, ua = np.empty(4), np.empty(4), np.empty(4)
-    loop_call(MODE_FRESH, float(t), x, x_tick, False, bool(P[P_SENS] > 0.5), x_tick, False, rk,
+    loop_call(MODE_FRESH, float(t), x, x_tick, False,
+              MEASURE_GIVEN if P[P_SENS] > 0.5 else MEASURE_TRUTH, x_tick, False, rk,
               RP, ref, pm, P, C, O, loop.nz, uc, om, ua, dx, loop.law, loop.flown)
     return ref, uc, om, ua
 

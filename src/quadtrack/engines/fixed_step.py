@@ -44,6 +44,9 @@ import numpy as np
 
 from ..analysis import record_sample
 from ..closedloop import (
+    MEASURE_GIVEN,
+    MEASURE_NOISY,
+    MEASURE_TRUTH,
     MODE_FRESH,
     MODE_HELD,
     command_check,
@@ -236,8 +239,9 @@ def rk4_step(t, h, t_next, i, Wk, K, Rb, n, npp, ncc, nrp, nring, RP, hold, hold
                     wb, ab = s_w, s_a
                 ub = u_cmd
                 mode, ym, rr = MODE_HELD, x_tick, ref_tick
-            loop_eval(mode, ts, xs, ym, measured, x_tick, rr, plant_model, P, C, O, nz, ub, wb,
-                      ab, kd, law, flown)
+            meas = (MEASURE_GIVEN if hold else MEASURE_NOISY) if measured else MEASURE_TRUTH
+            loop_eval(mode, ts, xs, ym, meas, x_tick, rr, plant_model, P, C, O, nz, ub, wb, ab,
+                      kd, law, flown)
     for j in range(n):
         xn[j] = x[j] + h / 6.0 * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])
 

@@ -31,7 +31,15 @@ from numba import prange
 from numba.extending import overload
 
 from ..analysis import NACC, NSTAT, new_stats, record_sample
-from ..closedloop import MODE_FRESH, command_check, domain_check, loop_eval, sensor_read
+from ..closedloop import (
+    MEASURE_NOISY,
+    MEASURE_TRUTH,
+    MODE_FRESH,
+    command_check,
+    domain_check,
+    loop_eval,
+    sensor_read,
+)
 from ..controllers.registry import law_held
 from ..jit import kernel
 from ..layout import (
@@ -113,9 +121,10 @@ def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model
                     xm[j] = x[j]
     for l in range(L):
         x, xm = lane_column(Xs, l, rows), lane_column(XM, l, rows)
-        _loop_eval(MODE_FRESH, t, x, xm, sensed, x, ref, plant_model, lane_column(Pl, l),
-                   lane_column(Cl, l), O, lane_column(NZ, l), lane_column(U, l),
-                   lane_column(W, l), lane_column(A, l), lane_column(Kd, l, rows), law, flown)
+        _loop_eval(MODE_FRESH, t, x, xm, MEASURE_NOISY if sensed else MEASURE_TRUTH, x, ref,
+                   plant_model, lane_column(Pl, l), lane_column(Cl, l), O, lane_column(NZ, l),
+                   lane_column(U, l), lane_column(W, l), lane_column(A, l),
+                   lane_column(Kd, l, rows), law, flown)
 
 
 def noise_block(flown, i, Pl, NZ, TZ, F, noisy, active):  # pragma: no cover - compiled only
@@ -154,7 +163,7 @@ def _noise_block(flown, i, Pl, NZ, TZ, F, noisy, active):
         if any_s:
             for l in range(L):
                 _draw_sensors(lane_column(Pl, l), int(F[4 * L + l]), lane_column(TZ, l))
-            _keep(NZ, TZ, F[2 * L:3 * L], NZ_SENS, NZ_SENS + 12)
+            _keep(NZ, TZ, F[2 * L:3 * L], NZ_SENS, NZ_MOT)
         if any_m:
             for l in range(L):
                 _draw_motors(lane_column(Pl, l), int(F[4 * L + l]), lane_column(TZ, l))

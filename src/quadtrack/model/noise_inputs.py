@@ -12,7 +12,8 @@ adaptive engine between two interval boundaries, see exactly the same samples.
 from __future__ import annotations
 
 from ..jit import compiled_overload, kernel
-from ..layout import NNZ, NZ_DRY, NZ_MOT, NZ_SENS, P_SENS, P_STEPS, P_WIND
+from ..layout import IPHI, NNZ, NZ_DRY, NZ_MOT, NZ_SENS, NZ_SENS_TRIG, P_SENS, P_STEPS, P_WIND
+from ..mathfn import sincos
 from .flown import (
     FlownType,
     has_dryden,
@@ -49,8 +50,14 @@ def draw_dryden(P, k, nz) -> None:
 
 @kernel
 def draw_sensors(P, k, nz) -> None:
-    """The sensor errors of control tick k into nz."""
+    """The sensor errors of control tick k into nz, and sin e, cos e − 1 of the attitude
+    errors (held with them: the measured attitude's sines by the angle sum,
+    :func:`~quadtrack.model.rotations.attitude_trig_shifted`)."""
     measurement_noise(P[P_SENS + 1:P_SENS + 1 + NSENSOR], k, nz[NZ_SENS:NZ_SENS + 12])
+    for j in range(3):
+        s, c = sincos(nz[NZ_SENS + IPHI + j])
+        nz[NZ_SENS_TRIG + 2 * j] = s
+        nz[NZ_SENS_TRIG + 2 * j + 1] = c - 1.0
 
 
 @kernel

@@ -106,6 +106,23 @@ def attitude_trig(phi: float, theta: float, psi: float):
 
 
 @kernel
+def attitude_trig_shifted(tr, se):
+    """The attitude trig tuple of the angles shifted by constant errors e, from the
+    unshifted ``tr`` and ``se`` = (sin e_φ, cos e_φ − 1, sin e_θ, cos e_θ − 1, sin e_ψ,
+    cos e_ψ − 1): sin(a + e) = sin a + (sin a·(cos e − 1) + cos a·sin e), cos(a + e) =
+    cos a + (cos a·(cos e − 1) − sin a·sin e). Three sines fewer per evaluation where the
+    errors are held over a control period (the sensor model); zero errors give ``tr``
+    exactly."""
+    sf = tr[0] + (tr[0] * se[1] + tr[1] * se[0])
+    cf = tr[1] + (tr[1] * se[1] - tr[0] * se[0])
+    st = tr[2] + (tr[2] * se[3] + tr[3] * se[2])
+    ct = tr[3] + (tr[3] * se[3] - tr[2] * se[2])
+    sp = tr[4] + (tr[4] * se[5] + tr[5] * se[4])
+    cp = tr[5] + (tr[5] * se[5] - tr[4] * se[4])
+    return (sf, cf, st, ct, sp, cp)
+
+
+@kernel
 def euler_rates_t(tr, p: float, q: float, r: float):
     """ε̇ = W⁻¹ Ω as a tuple (φ̇, θ̇, ψ̇) from the attitude trig tuple ``tr``."""
     sf, cf, st, ct = tr[0], tr[1], tr[2], tr[3]
