@@ -137,25 +137,20 @@ def pair_error(params, seed: int, i: int, tick: int):
     b + σ·(the two normals of :func:`~.noise.normal_pair` (seed, CHANNEL_SENSORS + i, tick)).
 
     Branch-free (a channel without noise is b + 0·n = b exactly: n is always finite), so
-    the loop over the six pairs in :func:`measurement_error_into` vectorises."""
+    the loop over the six pairs in :func:`measurement_noise` has no branch either."""
     n0, n1 = normal_pair(seed, CHANNEL_SENSORS + i, tick)
     return (params[S_BIAS + i] + params[S_SIGMA + i] * n0,
             params[S_BIAS + i + 1] + params[S_SIGMA + i + 1] * n1)
 
 
 @kernel
-def channel_error(params, seed: int, i: int, tick: int) -> float:
-    """Error of plant state i alone at control tick ``tick`` (one of :func:`pair_error`)."""
-    e0, e1 = pair_error(params, seed, i - i % 2, tick)
-    return e0 if i % 2 == 0 else e1
-
-
-@kernel
 def measurement_noise(params, tick: int, out) -> None:
     """The additive error of the 12 plant states (layout order) at control tick ``tick``
     into out[0:12] [m, m/s, rad, rad/s]: bias + noise sample of index ``tick`` with the
-    seed of ``params``. One loop over the six channel pairs (one copy of the generator,
-    compiled once; the compiler draws the pairs side by side)."""
+    seed of ``params``. One loop over the six channel pairs: one copy of the generator,
+    compiled once, no branch (with the wind's sine skipped where it has no amplitude:
+    0.92× the time of six calls that each tested for a zero σ, every model on;
+    benchmarks/README.md)."""
     seed = int(params[S_SEED])
     for j in range(NPLANT // 2):
         out[2 * j], out[2 * j + 1] = pair_error(params, seed, 2 * j, tick)
