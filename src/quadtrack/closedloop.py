@@ -87,6 +87,10 @@ from .references import reference_eval
 
 MODE_FRESH = 0  # the controller evaluated at (t, x): command and controller-state derivatives
 MODE_HELD = 1  # zero-order hold: command held, controller states integrate the held tick
+#: MODE_FRESH at an RK4 stage whose rotor speeds nobody reads (not the logged sample): the
+#: instantaneous actuator chain skips the reported speeds' square roots unless the
+#: environment (rotor aerodynamics) reads them
+MODE_STAGE = 2
 
 # what the law reads (``measured`` of :func:`loop_eval`); a bool True is MEASURE_GIVEN
 MEASURE_TRUTH = 0  # the state x itself
@@ -125,8 +129,8 @@ def measurement(x, nz, xm) -> None:
     white noise of the current sample), the controller's own states unchanged."""
     for i in range(NPLANT):
         xm[i] = x[i] + nz[NZ_SENS + i]
-    for i in range(NPLANT, x.shape[0]):
-        xm[i] = x[i]
+    for i in range(x.shape[0] - NPLANT):  # from 0: a range from NPLANT compiles to scatters
+        xm[NPLANT + i] = x[NPLANT + i]
 
 
 @kernel(inline=True)
@@ -145,12 +149,12 @@ def loop_eval(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u
     omega and u_act) are the tick's; the controller's states integrate with the
     measurement x_tick and reference ``ref`` of the tick.
     """
-    for i in range(IXC, x.shape[0]):
-        dx[i] = 0.0
+    for i in range(x.shape[0] - IXC):  # a range from IXC compiled to scatters (2.5 % a run)
+        dx[IXC + i] = 0.0
     # the attitude's sines once, for the controller and the plant (the stores to u and dx
     # in between would otherwise make the compiler reload x and take them again)
     tr = attitude_trig(x[IPHI], x[ITHETA], x[IPSI])
-    fresh = mode == MODE_FRESH
+    fresh = mode != MODE_HELD
     if fresh:
         y = xm if measured else x
         ty = tr
@@ -163,18 +167,21 @@ def loop_eval(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u
         law_output(law, t, y, ty, ref, C, O, u_cmd, dx)
     else:
         held_law(flown, law, t, x_tick, x, ref, u_cmd, C, O, dx)
-    plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx, flown)
+    plant_side(t, x, tr, fresh, mode == MODE_FRESH, plant_model, P, C, nz, u_cmd, omega, u_act,
+               dx, flown)
 
 
 @kernel(inline=True)
-def plant_side(t, x, tr, fresh, plant_model, P, C, nz, u_cmd, omega, u_act, dx, flown) -> None:
+def plant_side(t, x, tr, fresh, report, plant_model, P, C, nz, u_cmd, omega, u_act, dx,
+               flown) -> None:
     """Command → produced wrench → environment → ẋ of the plant and model states.
 
     ``fresh``: compute the instantaneous actuator chain (the controller was just evaluated);
     under zero-order hold without motors the held u_act and omega are used as they are.
-    With motors the produced wrench always follows the motor states. ``flown``
+    With motors the produced wrench always follows the motor states. ``report``: the
+    rotor speeds are read (omega filled; see :data:`MODE_STAGE`). ``flown``
     (:class:`~quadtrack.model.flown.Flown`) selects at compile time what is compiled."""
-    actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx)
+    actuator_chain(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx)
     fe, mb = environment_forces(flown, t, x, tr, omega, P, nz, dx)
     plant_derivative_t(plant_model, x, tr, u_act, P, fe, mb, dx)
 
@@ -196,31 +203,34 @@ def _held_law(flown, law, t, x_tick, x, ref, u_cmd, C, O, dx):
             law_held(law, t, x_tick, x, ref, u_cmd, C, O, dx)
     else:
         def impl(flown, law, t, x_tick, x, ref, u_cmd, C, O, dx):
-            for i in range(IXC, dx.shape[0]):
-                dx[i] = math.nan
+            for i in range(dx.shape[0] - IXC):
+                dx[IXC + i] = math.nan
     return impl
 
 
-def actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx) -> None:  # pragma: no cover
+def actuator_chain(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act,
+                   dx) -> None:  # pragma: no cover
     """The motor lags (:func:`motor_side`) if ``flown`` flies motors, else, on a fresh
-    evaluation, the instantaneous chain (:func:`~quadtrack.model.actuator.actuate`)."""
+    evaluation, the instantaneous chain (:func:`~quadtrack.model.actuator.actuate`; the
+    speeds reported if ``report`` or if the environment, which reads them, is flown)."""
     raise NotImplementedError("compiled code only")
 
 
 @compiled_overload(actuator_chain)
-def _actuator_chain(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx):
+def _actuator_chain(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
     if not isinstance(flown, FlownType):
         return None
+    env = flown.flown.environment  # aerodynamics read the rotor speeds at every stage
     if flown.flown.motors:  # compiled with motors; P says whether this run has them
-        def impl(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx):
+        def impl(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
             if has_motors(P):
                 motor_side(x, P, C, nz, u_cmd, omega, u_act, dx)
             elif fresh:
-                actuate(u_cmd, C, P, omega, u_act)
+                actuate(u_cmd, C, P, omega, u_act, report or env)
     else:
-        def impl(flown, fresh, x, P, C, nz, u_cmd, omega, u_act, dx):
-            if fresh:
-                actuate(u_cmd, C, P, omega, u_act)  # C starts with the belief vehicle block
+        def impl(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
+            if fresh:  # C starts with the belief vehicle block
+                actuate(u_cmd, C, P, omega, u_act, report or env)
     return impl
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from .controllers.geometric import desired_frame, unit_with_derivatives
 from .jit import kernel
 from .layout import NPLANT, STATE_NAMES, V_REVERSIBLE, V_WMAX, V_WMIN
-from .model.actuator import _rotor_speed
+from .model.actuator import applied_square
 from .model.rotors import wrench_from_squared_speeds_scalar
 from .model.vehicle import VehicleParams, plant_derivative, plant_model_code
 from .validation import ConfigError, require_choice, require_vector
@@ -38,10 +38,10 @@ def open_plant_rhs(model, x, u, speeds, veh, dx) -> None:
     """ẋ of the 12 plant states for input u (wrench, or rotor speeds if ``speeds``)."""
     if speeds:
         rev, lo, hi = veh[V_REVERSIBLE] > 0.5, veh[V_WMIN], veh[V_WMAX]
-        _, a0 = _rotor_speed(math.copysign(u[0] * u[0], u[0]), rev, lo, hi)
-        _, a1 = _rotor_speed(math.copysign(u[1] * u[1], u[1]), rev, lo, hi)
-        _, a2 = _rotor_speed(math.copysign(u[2] * u[2], u[2]), rev, lo, hi)
-        _, a3 = _rotor_speed(math.copysign(u[3] * u[3], u[3]), rev, lo, hi)
+        a0 = applied_square(math.copysign(u[0] * u[0], u[0]), rev, lo, hi)
+        a1 = applied_square(math.copysign(u[1] * u[1], u[1]), rev, lo, hi)
+        a2 = applied_square(math.copysign(u[2] * u[2], u[2]), rev, lo, hi)
+        a3 = applied_square(math.copysign(u[3] * u[3], u[3]), rev, lo, hi)
         w = wrench_from_squared_speeds_scalar(a0, a1, a2, a3, veh)
         plant_derivative(model, x, w, veh, dx)
     else:

@@ -49,6 +49,7 @@ from ..closedloop import (
     MEASURE_TRUTH,
     MODE_FRESH,
     MODE_HELD,
+    MODE_STAGE,
     command_check,
     domain_check,
     loop_eval,
@@ -144,8 +145,8 @@ def tick_measurement(i, hold_steps, x, P, nz, xm, ring, x_tick) -> None:
     src = ((k - d if k > d else 0) % (d + 1)) * NPLANT
     for j in range(NPLANT):
         x_tick[j] = ring[src + j]
-    for j in range(NPLANT, x.shape[0]):
-        x_tick[j] = x[j]
+    for j in range(x.shape[0] - NPLANT):  # from 0: a range from NPLANT compiles to scatters
+        x_tick[NPLANT + j] = x[NPLANT + j]
 
 
 def sensor_tick(flown, measured, i, hold_steps, x, P, nz, xm, ring, x_tick) -> None:
@@ -228,7 +229,9 @@ def rk4_step(t, h, t_next, i, Wk, K, Rb, n, npp, ncc, nrp, nring, RP, hold, hold
                             ref_tick[a_, k] = ref[a_, k]
                 elif measured:
                     sensor_read(flown, xs, nz, xm)
-                mode, ym, rr = MODE_FRESH, (x_tick if hold else xm), rb
+                # the sample (stage 0) reports the rotor speeds; the other stages need not
+                mode = MODE_FRESH if stage == 0 else MODE_STAGE
+                ym, rr = (x_tick if hold else xm), rb
             else:
                 if stage == 0:
                     wb, ab = omega, u_act

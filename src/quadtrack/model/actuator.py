@@ -30,22 +30,27 @@ def rotor_speed_limits(veh):
 
 
 @kernel
-def _rotor_speed(w2: float, reversible: bool, wmin: float, wmax: float):
-    """(ω reported, ω² applied) of one rotor for a commanded ω² (see :func:`actuate`).
+def applied_square(w2: float, reversible: bool, wmin: float, wmax: float) -> float:
+    """The ω² a rotor applies for a commanded ω² (see :func:`actuate`): clipped to
+    [ω_min², ω_max²], or to ±ω_max² for reversible rotors.
 
     The clip is taken on ω², so a command inside the limits is applied exactly. A NaN
     command stays NaN (the engines stop the run on a non-finite command)."""
     hi = wmax * wmax
     if reversible:
-        a = math.copysign(hi, w2) if abs(w2) > hi else w2  # NaN compares false: kept
-        return math.copysign(math.sqrt(abs(a)), a), a
+        return math.copysign(hi, w2) if abs(w2) > hi else w2  # NaN compares false: kept
     lo = wmin * wmin
     a = lo if w2 < lo else w2
-    a = hi if a > hi else a
-    return math.sqrt(a), a
+    return hi if a > hi else a
 
 
-@kernel
+@kernel(inline=True)
+def reported_speed(a: float) -> float:
+    """The rotor speed sign(ω²)·√|ω²| [rad/s] reported for an applied ω² = a (√a for a ≥ 0)."""
+    return math.copysign(math.sqrt(abs(a)), a)
+
+
+@kernel(inline=True)
 def allocate_speeds(u_cmd, veh_belief, veh_true):
     """The flight computer's squared rotor speeds (ω1², …, ω4²) for a wrench command: the
     exact inverse mixer with the belief's coefficients, desaturated within the belief's
@@ -69,17 +74,22 @@ def allocate_speeds_signed(u_cmd, veh_belief, veh_true):
 
 
 @kernel(inline=True)
-def actuate(u_cmd, veh_belief, veh_true, omega_out, u_out) -> None:
+def actuate(u_cmd, veh_belief, veh_true, omega_out, u_out, report) -> None:
     """Commanded wrench → allocation (belief) → rotor speeds (true limits) → the wrench
     the rotors really produce (module docstring). ``omega_out`` reports sign(ω²)·√|ω²|
-    for reversible rotors. Allocation-free: it runs at every RK4 stage.
+    (for reversible rotors negative speeds), written only if ``report``: an RK4 stage whose
+    speeds nobody reads skips the four square roots (6 % of the ideal run). Allocation-free:
+    it runs at every RK4 stage.
     """
     c0, c1, c2, c3 = allocate_speeds(u_cmd, veh_belief, veh_true)
     rev = veh_true[V_REVERSIBLE] > 0.5
     wmin, wmax = veh_true[V_WMIN], veh_true[V_WMAX]
-    omega_out[0], a0 = _rotor_speed(c0, rev, wmin, wmax)
-    omega_out[1], a1 = _rotor_speed(c1, rev, wmin, wmax)
-    omega_out[2], a2 = _rotor_speed(c2, rev, wmin, wmax)
-    omega_out[3], a3 = _rotor_speed(c3, rev, wmin, wmax)
+    a0 = applied_square(c0, rev, wmin, wmax)
+    a1 = applied_square(c1, rev, wmin, wmax)
+    a2 = applied_square(c2, rev, wmin, wmax)
+    a3 = applied_square(c3, rev, wmin, wmax)
+    if report:
+        omega_out[0], omega_out[1] = reported_speed(a0), reported_speed(a1)
+        omega_out[2], omega_out[3] = reported_speed(a2), reported_speed(a3)
     u_out[0], u_out[1], u_out[2], u_out[3] = wrench_from_squared_speeds_scalar(a0, a1, a2, a3,
                                                                                veh_true)

@@ -133,7 +133,7 @@ def desaturate(s0: float, s1: float, s2: float, s3: float, s_lo: float, s_hi: fl
              _clip(Q - C, s_lo, s_hi)), True)
 
 
-@kernel
+@kernel(inline=True)
 def allocate_attitude_priority(u0: float, u1: float, u2: float, u3: float, veh, s_lo: float,
                                s_hi: float):
     """Desaturating allocation (roll/pitch > collective > yaw) of (T_T, L, M, N) = (u0..u3)
