@@ -1,0 +1,147 @@
+"""Where the compiled time loop spends its time: sampled with ``perf``, attributed to the
+loop's machine instructions.
+
+    .venv/bin/python benchmarks/profile_loop.py                       # the ideal paper run
+    .venv/bin/python benchmarks/profile_loop.py --kind sensors --top 40
+    .venv/bin/python benchmarks/profile_loop.py --scenario rigid --runs 300
+
+The scalar engine inlines the whole closed loop into one compiled function
+(``fixed_step.rk4_loop``), so a profiler sees one symbol without names. This script compiles
+the run into a private, empty numba cache (cached code cannot be inspected), writes the
+address of every compiled function of the loop's library, dumps the loop's machine code,
+then samples its own process with ``perf record -e cpu-clock`` (a software clock: this VM
+has no hardware counters) while it flies ``--runs`` runs. It prints the time per run in
+each compiled function and libm routine (a function that appears here is *called*, not
+inlined), then the hottest instructions of the loop with the one before each (a sample
+lands just after a slow instruction), disassembled by ``objdump``. Found this way
+(891ecc6): the paper law called with ≈ 55 arguments a stage, an allocation fast path out of
+line, zeroing loops compiled to AVX-512 scatters, square roots nobody read. Needs Linux
+``perf`` and ``objdump``; exit code 2 if they are missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import ctypes
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+
+def _short(name: str) -> str:
+    """A numba-mangled name without its ABI tags and argument types."""
+    return re.sub(r"B\d+v\d+B.*", "", name)
+
+
+def _functions(cres) -> list[tuple[int, str]]:
+    """(address, name) of every function defined in the compiled loop's library."""
+    out = []
+    for f in cres.library._final_module.functions:
+        if f.is_declaration:
+            continue
+        try:
+            out.append((cres.library.get_pointer_to_function(f.name), _short(f.name)))
+        except Exception:  # a symbol without code
+            continue
+    return sorted(a for a in out if a[0])
+
+
+def _disassemble(code: bytes) -> list[tuple[int, str]]:
+    with tempfile.NamedTemporaryFile(suffix=".bin") as f:
+        f.write(code)
+        f.flush()
+        text = subprocess.run(["objdump", "-D", "-b", "binary", "-mi386:x86-64", f.name],
+                              capture_output=True, text=True, check=True).stdout
+    ins = []
+    for line in text.splitlines():
+        m = re.match(r"\s+([0-9a-f]+):\s+(?:[0-9a-f]{2} )+\s*(.*)", line)
+        if m:
+            ins.append((int(m.group(1), 16), m.group(2).strip()))
+    return ins
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenario", default="paper")
+    ap.add_argument("--kind", default="paper", help="as ab_batches.py: paper, models, "
+                    "sensors, geometric, pid")
+    ap.add_argument("--runs", type=int, default=150, help="runs sampled")
+    ap.add_argument("--top", type=int, default=25, help="hottest instructions shown")
+    args = ap.parse_args()
+    for tool in ("perf", "objdump"):
+        if shutil.which(tool) is None:
+            print(f"profile_loop: `{tool}` is not installed", file=sys.stderr)
+            return 2
+    if "QUADTRACK_PROFILE_CACHE" not in os.environ:  # re-run with a private, empty cache
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, QUADTRACK_PROFILE_CACHE=cache, QUADTRACK_NUMBA_CACHE=cache,
+                       NUMBA_CACHE_DIR=cache)
+            return subprocess.run([sys.executable, *sys.argv], env=env).returncode
+    from ab_batches import _base  # the same runs as the in-process A/B comparisons
+
+    from quadtrack.engines import run_rk4
+    from quadtrack.engines.fixed_step import rk4_loop
+
+    run = _base("quadtrack", args.scenario, args.kind)
+    run_rk4(run)  # compiles
+    cres = rk4_loop.overloads[rk4_loop.signatures[-1]]
+    funcs = _functions(cres)
+    loop = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    later = [a for a, _ in funcs if a > loop]
+    code = ctypes.string_at(loop, min(later) - loop if later else 400_000)
+    with tempfile.TemporaryDirectory() as tmp:
+        data = Path(tmp) / "perf.data"
+        perf = subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", "4000",
+                                 "-p", str(os.getpid()), "-o", str(data)],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(1.0)  # perf attaches
+        t0 = time.perf_counter()
+        for _ in range(args.runs):
+            run_rk4(run)
+        wall = (time.perf_counter() - t0) / args.runs
+        perf.send_signal(2)
+        perf.wait()
+        ips = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip,sym,dso"],
+                             capture_output=True, text=True).stdout.splitlines()
+    starts = [a for a, _ in funcs]
+    per, inloop, total = collections.Counter(), collections.Counter(), 0
+    for line in ips:
+        p = line.split()
+        if not p:
+            continue
+        total += 1
+        ip = int(p[0], 16)
+        if loop <= ip < loop + len(code):
+            inloop[ip - loop] += 1
+        k = next((i for i in range(len(starts) - 1, -1, -1) if starts[i] <= ip), None)
+        if "perf-" in line and k is not None:
+            per[funcs[k][1]] += 1
+        elif "libm" in line:
+            per[p[1]] += 1
+    ms = wall * 1e3 / max(total, 1)  # ms a run per sample
+    print(f"{args.kind} on {args.scenario}: {wall * 1e3:.2f} ms a run, {total} samples")
+    for name, n in per.most_common(12):
+        print(f"  {n * ms:7.2f} ms/run  {name}")
+    ins = _disassemble(code)
+    text = dict(ins)
+    order = {off: i for i, (off, _) in enumerate(ins)}
+    n_loop = sum(inloop.values())
+    print(f"hottest instructions of the loop ({n_loop} samples), with the one before:")
+    for off, n in inloop.most_common(args.top):
+        i = order.get(off)
+        prev = ins[i - 1][1] if i else ""
+        print(f"  {n / max(n_loop, 1):5.1%} {off:6x} {text.get(off, '?'):40s} <- {prev}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
