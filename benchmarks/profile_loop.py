@@ -76,6 +76,8 @@ def main() -> int:
                     "sensors, geometric, pid")
     ap.add_argument("--runs", type=int, default=150, help="runs sampled")
     ap.add_argument("--top", type=int, default=25, help="hottest instructions shown")
+    ap.add_argument("--function", default="fixed_step8rk4_loop", help="regular expression: "
+                    "the compiled function whose instructions are shown (default: the loop)")
     args = ap.parse_args()
     for tool in ("perf", "objdump"):
         if shutil.which(tool) is None:
@@ -95,7 +97,12 @@ def main() -> int:
     run_rk4(run)  # compiles
     cres = rk4_loop.overloads[rk4_loop.signatures[-1]]
     funcs = _functions(cres)
-    loop = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    loop = next((a for a, name in funcs if re.search(args.function, name)
+                 and not name.startswith(("_ZN7cpython", "cfunc"))), None)
+    if loop is None:
+        print(f"profile_loop: no compiled function matches {args.function!r}: "
+              f"{sorted({n for _, n in funcs})}", file=sys.stderr)
+        return 2
     later = [a for a, _ in funcs if a > loop]
     code = ctypes.string_at(loop, min(later) - loop if later else 400_000)
     with tempfile.TemporaryDirectory() as tmp:
@@ -135,7 +142,7 @@ def main() -> int:
     text = dict(ins)
     order = {off: i for i, (off, _) in enumerate(ins)}
     n_loop = sum(inloop.values())
-    print(f"hottest instructions of the loop ({n_loop} samples), with the one before:")
+    print(f"hottest instructions of {args.function} ({n_loop} samples), with the one before:")
     for off, n in inloop.most_common(args.top):
         i = order.get(off)
         prev = ins[i - 1][1] if i else ""

@@ -263,7 +263,7 @@ def test_lane_noise_draws_the_samples_of_refresh_noise():
 
     from quadtrack.engines import batch
     from quadtrack.engines.lanes import _flat, lane_noise
-    from quadtrack.layout import NNZ, NZ_MOT
+    from quadtrack.layout import NNZ, NZ_MOT, NZ_WORK
     from quadtrack.model.flown import Flown, noise_sources
     from quadtrack.model.motors import MotorModel
     from quadtrack.model.noise_inputs import refresh_noise
@@ -294,7 +294,7 @@ def test_lane_noise_draws_the_samples_of_refresh_noise():
         for r in range(len(runs)):
             if noisy[r]:
                 refresh_noise(i, i == 0, P[r], nz[r])
-        got = NZ.reshape(NNZ, LANES).T
-        np.testing.assert_array_equal(got[:len(runs)], nz)
+        got = NZ.reshape(NNZ, LANES).T  # the samples; NZ_WORK on: one run's draw scratch
+        np.testing.assert_array_equal(got[:len(runs), :NZ_WORK], nz[:, :NZ_WORK])
         assert np.all(got[len(runs):] == 0.0)  # padding lanes draw nothing
     assert np.count_nonzero(nz[:9, NZ_MOT:NZ_MOT + 4]) == 4 * 4  # the odd runs' motor noise

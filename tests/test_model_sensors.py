@@ -281,3 +281,27 @@ def test_sensor_draw_holds_the_attitude_errors_sines_and_the_angle_sum_gives_the
         worst = max(worst, float(np.max(np.abs(got - want))))
         assert attitude_trig_shifted(tr, (0.0,) * 6) == tr
     assert worst < 1e-15
+
+
+def test_the_one_run_draw_is_the_lane_draw_bit_for_bit():
+    """draw_sensors_run (one run: the normals 8-wide into the buffer's scratch) fills the
+    samples of draw_sensors (the lane engine's, pair by pair) bit for bit, for random
+    sensor models, ticks (negative and large included) and seeds."""
+    from quadtrack.layout import NNZ, NZ_WORK
+    from quadtrack.model.noise_inputs import draw_sensors, draw_sensors_run
+    from quadtrack.simulation import Scenario
+
+    rng = np.random.default_rng(12)
+    for _ in range(30):
+        sd = rng.uniform(0.0, 1.0, 4) * (rng.uniform(size=4) > 0.3)  # some channels exact
+        m = SensorModel(position_noise=sd[0], velocity_noise=sd[1], attitude_noise=sd[2],
+                        rate_noise=sd[3], position_bias=tuple(rng.normal(size=3)),
+                        rate_bias=tuple(rng.normal(size=3)),
+                        seed=int(rng.integers(0, 2**53 - 1)))
+        P = Scenario(sensors=m).plant_array()
+        for k in (0, 1, 7, -5, 10**6, 2**40 + 3, int(rng.integers(0, 2**31))):
+            a, b = np.zeros(NNZ), np.zeros(NNZ)
+            draw_sensors(P, k, a)
+            draw_sensors_run(P, k, b)
+            np.testing.assert_array_equal(b[:NZ_WORK], a[:NZ_WORK])
+            assert np.all(np.isfinite(b[:NZ_WORK])) and np.any(b[:NZ_WORK] != 0.0)

@@ -109,7 +109,10 @@ NP = P_STEPS + 3
 # errors (φ, θ, ψ; zeros: no error), for the measured attitude's sines by the angle sum
 NZ_DRY, NZ_SENS, NZ_MOT = 0, 3, 21
 NZ_SENS_TRIG = NZ_SENS + 12
-NNZ = 25
+# then scratch for one run's sensor draw (sixteen normals in one 8-wide loop,
+# model.sensors.measurement_noise_wide): not a sample, the lane engine leaves it zero
+NZ_WORK = NZ_MOT + 4
+NNZ = NZ_WORK + 16
 
 # --- plant translational models -------------------------------------------
 PLANT_EQ9 = 0  # the paper's eq (9): m Ẍ = R·[0, 0, -T_T] + m g e3

@@ -129,7 +129,7 @@ def normal(seed: int, channel: int, index: int) -> float:
     return math.sqrt(-2.0 * log_lanes(u1)) * cos_lanes(_TWO_PI * to_unit_open(z2))
 
 
-@kernel
+@kernel(inline=True)  # inlined, so that normal_pairs8's loop vectorises
 def normal_pair(seed: int, channel: int, index: int):
     """Both Box–Muller normals of (seed, channel, index): (√(−2 ln u1)·cos 2πu2,
     √(−2 ln u1)·sin 2πu2), independent standard normals (the first is
@@ -138,6 +138,15 @@ def normal_pair(seed: int, channel: int, index: int):
     r = math.sqrt(-2.0 * log_lanes(to_unit_open(z1)))
     s, c = sincos_lanes(_TWO_PI * to_unit_open(z2))  # one reduction for both
     return r * c, r * s
+
+
+@kernel
+def normal_pairs8(seed: int, channel0: int, index: int, w) -> None:
+    """w[j], w[8 + j] = :func:`normal_pair` (seed, channel0 + 2j, index) for j = 0 … 7, in
+    one loop of unit-stride stores that the compiler vectorises (eight lanes of AVX-512):
+    ≈ 3.4× faster than eight calls for one run's sensor draw (benchmarks/README.md)."""
+    for j in range(8):
+        w[j], w[8 + j] = normal_pair(seed, channel0 + 2 * j, index)
 
 
 @kernel

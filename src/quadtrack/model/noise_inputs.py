@@ -12,7 +12,18 @@ adaptive engine between two interval boundaries, see exactly the same samples.
 from __future__ import annotations
 
 from ..jit import compiled_overload, kernel
-from ..layout import IPHI, NNZ, NZ_DRY, NZ_MOT, NZ_SENS, NZ_SENS_TRIG, P_SENS, P_STEPS, P_WIND
+from ..layout import (
+    IPHI,
+    NNZ,
+    NZ_DRY,
+    NZ_MOT,
+    NZ_SENS,
+    NZ_SENS_TRIG,
+    NZ_WORK,
+    P_SENS,
+    P_STEPS,
+    P_WIND,
+)
 from ..mathfn import sincos
 from .flown import (
     FlownType,
@@ -22,7 +33,7 @@ from .flown import (
     noise_sources,  # noqa: F401  (re-exported)
 )
 from .noise import normal
-from .sensors import NSENSOR, measurement_noise
+from .sensors import NSENSOR, measurement_noise, measurement_noise_wide
 from .wind import D_SEED, NWIND, dryden_noise_at_index
 
 #: Noise channels of the motor-command noise (one per rotor).
@@ -49,15 +60,30 @@ def draw_dryden(P, k, nz) -> None:
 
 
 @kernel
-def draw_sensors(P, k, nz) -> None:
-    """The sensor errors of control tick k into nz, and sin e, cos e − 1 of the attitude
-    errors (held with them: the measured attitude's sines by the angle sum,
-    :func:`~quadtrack.model.rotations.attitude_trig_shifted`)."""
-    measurement_noise(P[P_SENS + 1:P_SENS + 1 + NSENSOR], k, nz[NZ_SENS:NZ_SENS + 12])
+def attitude_error_trig(nz) -> None:
+    """sin e, cos e − 1 of the attitude errors in nz, held with them (the measured
+    attitude's sines by the angle sum, :func:`~quadtrack.model.rotations.attitude_trig_shifted`)."""
     for j in range(3):
         s, c = sincos(nz[NZ_SENS + IPHI + j])
         nz[NZ_SENS_TRIG + 2 * j] = s
         nz[NZ_SENS_TRIG + 2 * j + 1] = c - 1.0
+
+
+@kernel
+def draw_sensors(P, k, nz) -> None:
+    """The sensor errors of control tick k into nz, and their :func:`attitude_error_trig`
+    (the lane engine's draw: one lane at a time, vectorised across its lanes)."""
+    measurement_noise(P[P_SENS + 1:P_SENS + 1 + NSENSOR], k, nz[NZ_SENS:NZ_SENS + 12])
+    attitude_error_trig(nz)
+
+
+@kernel
+def draw_sensors_run(P, k, nz) -> None:
+    """:func:`draw_sensors` bit for bit for one run, the normals drawn 8-wide into the
+    buffer's scratch block (:func:`~.sensors.measurement_noise_wide`)."""
+    measurement_noise_wide(P[P_SENS + 1:P_SENS + 1 + NSENSOR], k, nz[NZ_SENS:NZ_SENS + 12],
+                           nz[NZ_WORK:NZ_WORK + 16])
+    attitude_error_trig(nz)
 
 
 @kernel
@@ -78,7 +104,7 @@ def refresh_noise(i, force, P, nz) -> None:
         draw_dryden(P, kw, nz)
     if tick:
         if has_sensors(P):
-            draw_sensors(P, k, nz)
+            draw_sensors_run(P, k, nz)
         if has_motor_noise(P):
             draw_motors(P, k, nz)
 

@@ -35,7 +35,7 @@ from ..jit import kernel
 from ..layout import IP, IPHI, IPSI, IQ, IR, ITHETA, IVX, IVY, IVZ, IX, IY, IZ, NPLANT
 from ..validation import ConfigError, require_nonnegative
 from ..validation import require_vector as _require_vector
-from .noise import CHANNEL_SENSORS, normal_pair, require_seed
+from .noise import CHANNEL_SENSORS, normal_pair, normal_pairs8, require_seed
 
 S_SIGMA = 0  # 0..11
 S_BIAS = NPLANT  # 12..23
@@ -132,15 +132,21 @@ class SensorModel:
 
 
 @kernel
-def pair_error(params, seed: int, i: int, tick: int):
-    """Errors of plant states i and i + 1 (i even) at control tick ``tick``:
-    b + σ·(the two normals of :func:`~.noise.normal_pair` (seed, CHANNEL_SENSORS + i, tick)).
+def channel_error(params, i: int, n: float) -> float:
+    """Error of plant state i for the standard normal sample n: b_i + σ_i·n.
 
-    Branch-free (a channel without noise is b + 0·n = b exactly: n is always finite), so
-    the loop over the six pairs in :func:`measurement_noise` has no branch either."""
+    Branch-free (a channel without noise is b + 0·n = b exactly: n is always finite)."""
+    return params[S_BIAS + i] + params[S_SIGMA + i] * n
+
+
+@kernel
+def pair_error(params, seed: int, i: int, tick: int):
+    """Errors of plant states i and i + 1 (i even) at control tick ``tick``: their
+    :func:`channel_error` for the two normals of :func:`~.noise.normal_pair`
+    (seed, CHANNEL_SENSORS + i, tick); no branch, so neither has the loop over the six
+    pairs in :func:`measurement_noise`."""
     n0, n1 = normal_pair(seed, CHANNEL_SENSORS + i, tick)
-    return (params[S_BIAS + i] + params[S_SIGMA + i] * n0,
-            params[S_BIAS + i + 1] + params[S_SIGMA + i + 1] * n1)
+    return channel_error(params, i, n0), channel_error(params, i + 1, n1)
 
 
 @kernel
@@ -154,6 +160,18 @@ def measurement_noise(params, tick: int, out) -> None:
     seed = int(params[S_SEED])
     for j in range(NPLANT // 2):
         out[2 * j], out[2 * j + 1] = pair_error(params, seed, 2 * j, tick)
+
+
+@kernel
+def measurement_noise_wide(params, tick: int, out, w) -> None:
+    """:func:`measurement_noise` bit for bit, the six pairs' normals drawn in one 8-wide
+    loop (:func:`~.noise.normal_pairs8`, two spare pairs; ``w``: 16 floats of scratch): one
+    run's draw, where nothing else fills the vector lanes (the lane engine draws
+    :func:`measurement_noise` across its runs instead)."""
+    normal_pairs8(int(params[S_SEED]), CHANNEL_SENSORS, tick, w)
+    for j in range(NPLANT // 2):
+        out[2 * j] = channel_error(params, 2 * j, w[j])
+        out[2 * j + 1] = channel_error(params, 2 * j + 1, w[8 + j])
 
 
 @kernel
