@@ -123,7 +123,7 @@ def closed_loop_eval(t, x, xm, plant_model, P, C, O, ref_kind, RP, nz, ref, u_cm
               Flown.of(P) if flown is None else flown)
 
 
-@kernel
+@kernel(inline=True)
 def measurement(x, nz, xm) -> None:
     """What the sensors report: xm[0:12] = x + the errors in the noise buffer (bias and
     white noise of the current sample), the controller's own states unchanged."""
@@ -273,7 +273,7 @@ def _sensor_read(flown, x, nz, xm):
     return impl
 
 
-@kernel
+@kernel(inline=True)  # called, its eight arrays cost 4 % of a run with models
 def motor_side(x, P, C, nz, u_cmd, omega, u_act, dx) -> None:
     """Motor lags: the flight computer's allocation gives commanded speeds; each motor
     follows its (noisy, clipped to the true limits) command with time constant τ_m; the
@@ -290,7 +290,7 @@ def motor_side(x, P, C, nz, u_cmd, omega, u_act, dx) -> None:
         math.copysign(w[2] * w[2], w[2]), math.copysign(w[3] * w[3], w[3]), P)
 
 
-@kernel
+@kernel(inline=True)  # called, 8 % of a run with every model (seven arguments' fields)
 def environment(t, x, tr, omega, P, nz, dx):
     """(earth-frame force [N], body moment [N m]) of the wind and aerodynamics and of the
     time-varying disturbances at (t, x); writes the Dryden filter derivatives into dx."""

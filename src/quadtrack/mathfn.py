@@ -86,6 +86,13 @@ EXP_C = tuple(1.0 / math.factorial(k) for k in range(13, -1, -1))
 
 
 @kernel
+def any_nonzero3(a, i: int) -> bool:
+    """True if a[i], a[i + 1] or a[i + 2] is nonzero: a three-vector amplitude that is on
+    (the models take a sinusoid's or a gust's shape only then)."""
+    return a[i] != 0.0 or a[i + 1] != 0.0 or a[i + 2] != 0.0
+
+
+@kernel
 def _poly8(z, z2, z4, z8, a0, a1, a2, a3, a4, a5, a6, a7, a8) -> float:
     """a0 + a1 z + … + a8 z⁸ by Estrin's scheme (short dependency chains, not Horner's)."""
     return ((a0 + a1 * z) + (a2 + a3 * z) * z2) + ((a4 + a5 * z) + (a6 + a7 * z) * z2) * z4 \

@@ -64,7 +64,7 @@ def allocate_speeds(u_cmd, veh_belief, veh_true):
                                              veh_belief)
 
 
-@kernel
+@kernel(inline=True)
 def allocate_speeds_signed(u_cmd, veh_belief, veh_true):
     """Commanded rotor speeds sign(ω²)·√|ω²| [rad/s] of :func:`allocate_speeds` (motor
     commands)."""

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..jit import kernel
-from ..mathfn import sincos
+from ..mathfn import any_nonzero3, sincos
 from ..validation import ConfigError, require_finite, require_nonnegative
 from ..validation import require_vector as _require_vector
 
@@ -122,8 +122,7 @@ def profile_at(t: float, params, off: int):
     """The 3-vector c + H(t − t_s) s + a sin(ω t + φ) of the profile at ``off``, time t [s]."""
     h = 1.0 if t >= params[off + P_STEP_TIME] else 0.0
     s = 0.0  # the sine only where the sinusoid has an amplitude
-    if (params[off + P_SIN_AMP] != 0.0 or params[off + P_SIN_AMP + 1] != 0.0
-            or params[off + P_SIN_AMP + 2] != 0.0):
+    if any_nonzero3(params, off + P_SIN_AMP):
         s, _ = sincos(params[off + P_SIN_FREQ] * t + params[off + P_SIN_PHASE])
     return (params[off + P_CONST] + h * params[off + P_STEP] + s * params[off + P_SIN_AMP],
             params[off + P_CONST + 1] + h * params[off + P_STEP + 1]

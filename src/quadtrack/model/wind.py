@@ -83,7 +83,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..jit import kernel
-from ..mathfn import sincos
+from ..mathfn import any_nonzero3, sincos
 from ..validation import ConfigError, require_finite, require_nonnegative, require_positive
 from ..validation import require_vector as _require_vector
 from .noise import (
@@ -385,9 +385,11 @@ def gust_shape(tau: float, rise: float, hold: float) -> float:
 def wind_deterministic(t: float, params):
     """Mean + sinusoid + gust wind (north, east, down) [m/s] at time t [s]."""
     s = 0.0  # the sine only where the sinusoid has an amplitude (ideal and mean winds skip it)
-    if params[W_SIN_AMP] != 0.0 or params[W_SIN_AMP + 1] != 0.0 or params[W_SIN_AMP + 2] != 0.0:
+    if any_nonzero3(params, W_SIN_AMP):
         s, _ = sincos(params[W_SIN_FREQ] * t + params[W_SIN_PHASE])
-    g = gust_shape(t - params[W_GUST_START], params[W_GUST_RISE], params[W_GUST_HOLD])
+    g = 0.0  # the gust's shape only where it has an amplitude, as the sine
+    if any_nonzero3(params, W_GUST_AMP):
+        g = gust_shape(t - params[W_GUST_START], params[W_GUST_RISE], params[W_GUST_HOLD])
     return (params[W_CONST] + s * params[W_SIN_AMP] + g * params[W_GUST_AMP],
             params[W_CONST + 1] + s * params[W_SIN_AMP + 1] + g * params[W_GUST_AMP + 1],
             params[W_CONST + 2] + s * params[W_SIN_AMP + 2] + g * params[W_GUST_AMP + 2])
