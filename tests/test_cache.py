@@ -131,8 +131,12 @@ print(" ".join(sorted(compiled)))
 """
     got = set(_python(code, env))
     assert "quadtrack.engines.fixed_step.rk4_loop" in got
-    assert "quadtrack.controllers.paper.paper_law_output" in got
-    for name in ("closedloop.motor_side", "closedloop.environment", "closedloop.measurement",
+    # the law (inlined into the loop) still compiles its γ+ on its own: the listener sees it
+    assert "quadtrack.controllers.saturation.gamma_plus" in got
+    # kernels compiled on their own (not inlined) by what an optional model flies
+    for name in ("model.motors.motor_derivative", "model.motors.motor_command",
+                 "model.wind.wind_velocity", "model.disturbances.disturbance_at",
+                 "model.sensors.measurement_noise_wide", "model.noise_inputs.draw_sensors_run",
                  "model.noise_inputs.refresh_noise", "engines.fixed_step.tick_measurement",
                  "model.wind.dryden_derivative", "model.aerodynamics.aero_wrench",
                  "controllers.paper.paper_law_held"):

@@ -134,7 +134,7 @@ def test_rotor_limits_clip_and_wrench_is_that_of_clipped_rotors():
     P = v.to_array()
     u_cmd = np.array([12.0, 0.3, -0.2, 0.01])  # far beyond what 60 rad/s rotors give
     omega, u_act = np.empty(4), np.empty(4)
-    actuate(u_cmd, P, P, omega, u_act)
+    actuate(u_cmd, P, P, omega, u_act, True)
     assert np.all(omega <= 60.0) and np.all(omega >= 10.0)
     expected = np.empty(4)
     wrench_from_squared_speeds(omega**2, P, expected)
@@ -142,7 +142,7 @@ def test_rotor_limits_clip_and_wrench_is_that_of_clipped_rotors():
     assert u_act[0] < u_cmd[0]
     # without limits the actuator is ideal: the wrench passes unchanged
     Pf = VehicleParams().to_array()
-    actuate(u_cmd, Pf, Pf, omega, u_act)
+    actuate(u_cmd, Pf, Pf, omega, u_act, True)
     np.testing.assert_allclose(u_act, u_cmd, rtol=1e-12, atol=1e-15)
 
 
@@ -152,7 +152,7 @@ def test_belief_mismatch_changes_produced_wrench():
     belief = VehicleParams().to_array()
     u_cmd = np.array([7.0, 0.0, 0.0, 0.0])
     omega, u_act = np.empty(4), np.empty(4)
-    actuate(u_cmd, belief, true, omega, u_act)
+    actuate(u_cmd, belief, true, omega, u_act, True)
     assert u_act[0] == pytest.approx(7.0 * 0.45 / 0.5, rel=1e-12)
 
 
