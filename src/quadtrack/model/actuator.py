@@ -45,8 +45,9 @@ def applied_square(w2: float, reversible: bool, wmin: float, wmax: float) -> flo
 
 
 @kernel(inline=True)
-def reported_speed(a: float) -> float:
-    """The rotor speed sign(ω²)·√|ω²| [rad/s] reported for an applied ω² = a (√a for a ≥ 0)."""
+def signed_speed(a: float) -> float:
+    """The rotor speed sign(ω²)·√|ω²| [rad/s] of a signed squared speed ω² = a (√a for
+    a ≥ 0): the speed reported for an applied ω², the motor command for an allocated one."""
     return math.copysign(math.sqrt(abs(a)), a)
 
 
@@ -69,8 +70,7 @@ def allocate_speeds_signed(u_cmd, veh_belief, veh_true):
     """Commanded rotor speeds sign(ω²)·√|ω²| [rad/s] of :func:`allocate_speeds` (motor
     commands)."""
     s0, s1, s2, s3 = allocate_speeds(u_cmd, veh_belief, veh_true)
-    return (math.copysign(math.sqrt(abs(s0)), s0), math.copysign(math.sqrt(abs(s1)), s1),
-            math.copysign(math.sqrt(abs(s2)), s2), math.copysign(math.sqrt(abs(s3)), s3))
+    return signed_speed(s0), signed_speed(s1), signed_speed(s2), signed_speed(s3)
 
 
 @kernel(inline=True)
@@ -89,7 +89,7 @@ def actuate(u_cmd, veh_belief, veh_true, omega_out, u_out, report) -> None:
     a2 = applied_square(c2, rev, wmin, wmax)
     a3 = applied_square(c3, rev, wmin, wmax)
     if report:
-        omega_out[0], omega_out[1] = reported_speed(a0), reported_speed(a1)
-        omega_out[2], omega_out[3] = reported_speed(a2), reported_speed(a3)
+        omega_out[0], omega_out[1] = signed_speed(a0), signed_speed(a1)
+        omega_out[2], omega_out[3] = signed_speed(a2), signed_speed(a3)
     u_out[0], u_out[1], u_out[2], u_out[3] = wrench_from_squared_speeds_scalar(a0, a1, a2, a3,
                                                                                veh_true)
