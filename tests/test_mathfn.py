@@ -25,6 +25,7 @@ from quadtrack.mathfn import (
     log_lanes,
     sincos,
     sincos_lanes,
+    tanh,
     tanh_lanes,
 )
 from quadtrack.model.rotations import attitude_trig
@@ -140,6 +141,54 @@ def test_tanh_lanes_edges():
     assert np.all(_tanh_ulps(xs[3:6]) <= 3.0)
     np.testing.assert_array_equal(out[6:11], [1.0, -1.0, 1.0, 1.0, -1.0])
     assert math.isnan(out[11])
+
+
+@kernel(inline=False)
+def _tanh_scalar_many(xs, out):
+    for i in range(xs.shape[0]):
+        out[i] = tanh(xs[i])
+
+
+def _ulps_from_exact(got: np.ndarray, xs: np.ndarray) -> np.ndarray:
+    """|got − tanh x| in ulp of tanh x, against tanh in x87 extended precision (64-bit
+    significand: 2⁻¹¹ ulp of a double)."""
+    exact = np.tanh(xs.astype(np.longdouble))
+    return (np.abs(got.astype(np.longdouble) - exact)
+            / np.spacing(np.abs(exact.astype(np.float64))).astype(np.longdouble)).astype(float)
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).nmant < 63, reason="needs x87 extended precision")
+@pytest.mark.parametrize("span", [1e-6, 1e-3, 0.05, 0.2, TANH_SMALL])
+def test_tanh_series_is_within_0p7_ulp_of_tanh(span):
+    """The inline series (the scalar engines' γ+) is at least as accurate as libm's tanh
+    below 0.4 (measured: ≤ 0.64 ulp, glibc's 1.46–2.15 ulp on these draws)."""
+    xs = np.random.default_rng(5).uniform(-span, span, 200_000)
+    got = np.empty_like(xs)
+    _tanh_scalar_many(xs, got)
+    assert _ulps_from_exact(got, xs).max() <= 0.7
+    libm = np.array([math.tanh(v) for v in xs])  # glibc: up to 2.2 ulp on these draws
+    assert _ulps_from_exact(got, xs).max() <= _ulps_from_exact(libm, xs).max()
+
+
+def test_tanh_is_libm_above_the_series_and_the_lane_form_below():
+    """One series: :func:`tanh_lanes` (Horner) and :func:`tanh` (Estrin) agree within an ulp
+    below 0.4; at and above 0.4, and for non-finite x, :func:`tanh` is libm's bit for bit."""
+    rng = np.random.default_rng(6)
+    below = np.concatenate([rng.uniform(-TANH_SMALL, TANH_SMALL, 50_000),
+                            [0.0, 1e-300, -5e-324, np.nextafter(TANH_SMALL, 0)]])
+    got, lanes = np.empty_like(below), np.empty_like(below)
+    _tanh_scalar_many(below, got)
+    _tanh_many(below, lanes)
+    assert np.all(np.abs(got - lanes) <= np.spacing(np.abs(lanes)))
+    assert np.mean(got == lanes) > 0.5  # the same series, rounded differently now and then
+    above = np.concatenate([rng.uniform(TANH_SMALL, 25.0, 50_000) * rng.choice([-1, 1], 50_000),
+                            [TANH_SMALL, -TANH_SMALL, 1e300, math.inf, -math.inf]])
+    got = np.empty_like(above)
+    _tanh_scalar_many(above, got)
+    np.testing.assert_array_equal(got, [math.tanh(v) for v in above])  # numpy's is not libm's
+    nan = np.array([math.nan])
+    _tanh_scalar_many(nan, nan)
+    assert math.isnan(nan[0])
 
 
 def test_tanh_taylor_coefficients_are_the_series():

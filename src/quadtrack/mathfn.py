@@ -12,8 +12,11 @@ It is inlined with the project's fast-math flags, which exclude ``reassoc`` for 
 reason: re-association would fold the three parts of π/2 back into one and the
 reduction error would grow to 4e-17·|x| (measured). Tests: tests/test_mathfn.py.
 
-(An inline tanh for γ+ was tried the same way: within 3 ulp of libm, but no faster —
-its latency, not the call, is what costs.)
+:func:`tanh` (γ+ of Definition 1 takes one at every stage) is the Taylor series x + x³P(x²)
+(16 terms, exact rational coefficients rounded once) by Estrin's scheme for |x| < 0.4 and
+libm above: within 0.7 ulp of tanh there (glibc's: up to 2.2 ulp), and the ideal run 8 %
+faster than with libm's call (benchmarks/README.md). Its latency is what costs: γ+ feeds the whole
+law, so the Horner form (a chain of 15 multiply-adds, tried first) was no faster than libm.
 
 **Branch-free variants for lane loops** (:func:`sincos_lanes`, :func:`tanh_lanes`): a loop
 over runs in lockstep vectorises only if its body has no call and no branch LLVM cannot
@@ -21,8 +24,8 @@ turn into selects (docs/accelerators.md, "The lane engine on the CPU first"). Th
 compute every candidate and select: :func:`sincos_lanes` is :func:`sincos` with the
 quadrant chosen by selects and no libm fallback (equal to it for |x| < 1e5 but at the
 ties of the rounding, NaN for non-finite x, less accurate beyond 1e5); :func:`tanh_lanes`
-is the Taylor series (16 terms) for |x| < 0.4 and (1 − e^(−2|x|))/(1 + e^(−2|x|)) above,
-with e^(−y) by Cody–Waite reduction (k ln 2, ln 2 split in two), a degree-13 Taylor
+is :func:`tanh`'s Taylor series (by Horner) for |x| < 0.4 and
+(1 − e^(−2|x|))/(1 + e^(−2|x|)) above, with e^(−y) by Cody–Waite reduction (k ln 2, ln 2 split in two), a degree-13 Taylor
 polynomial and an exact scale 2^(−k) from an integer shift. :func:`log_lanes` (the
 Box–Muller logarithm of the noise samples) reads the exponent from the bits:
 x = 2^k m with m ∈ [√½, √2) (a bit cast and an integer shift), then
@@ -158,14 +161,40 @@ def exp_neg_lanes(y: float) -> float:
 
 
 @kernel(inline=True)
+def _tanh_taylor_at(x: float) -> float:
+    """x + x³ Σ_k c_k x^(2k−4) (tanh's series, :data:`TANH_C`) by Estrin's scheme: the
+    dependency chain is 6 operations deep instead of Horner's 15 (a run's γ+ waits for it;
+    :func:`tanh_lanes` keeps Horner's, fewer operations)."""
+    z = x * x
+    z2 = z * z
+    z4 = z2 * z2
+    z8 = z4 * z4
+    c = TANH_C
+    p = _poly8(z, z2, z4, z8, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]) \
+        + (z8 * z) * ((c[9] + c[10] * z) + (c[11] + c[12] * z) * z2 + (c[13] + c[14] * z) * z4)
+    return x + x * z * p
+
+
+@kernel(inline=True)
+def tanh(x: float) -> float:
+    """tanh x: the Taylor series (Estrin) for |x| < :data:`TANH_SMALL` (within 0.7 ulp of
+    tanh, tests/test_mathfn.py), libm's tanh above and for non-finite x."""
+    if abs(x) < TANH_SMALL:
+        return _tanh_taylor_at(x)
+    return math.tanh(x)
+
+
+@kernel(inline=True)
 def tanh_lanes(x: float) -> float:
     """tanh x without branches (both forms computed, one selected; see the module
-    docstring): within 3 ulp of libm, ±1 beyond ±19.06 and for ±inf, NaN for NaN (the
-    sign of a zero is not kept: the project's fast-math flags include ``nsz``)."""
+    docstring): within 3 ulp of libm, ±1 beyond ±19.06 and for ±inf, NaN for NaN (the sign
+    of a zero is not kept: the project's fast-math flags include ``nsz``). Below 0.4
+    :func:`tanh`'s series by Horner's scheme: a lane loop is bound by throughput, not
+    latency, and Estrin's extra products cost the paper's lane batch 2.5 %."""
     a = abs(x)
     z = x * x
     p = 0.0
-    for c in TANH_C[::-1]:
+    for c in TANH_C[::-1]:  # Horner: fewer operations than Estrin (lanes: throughput counts)
         p = p * z + c
     small = x + x * z * p
     e = exp_neg_lanes(2.0 * (a if a < TANH_ONE else TANH_ONE))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 from ..jit import kernel
+from ..mathfn import tanh
 
 GAMMA_SHIFTED = 0
 GAMMA_SCALED = 1
@@ -30,7 +31,7 @@ def gamma_plus(s: float, sigma: float, delta: float, reading: int):
         u, du = s / sigma, 1.0 / sigma
     else:
         u, du = s, 1.0
-    th = math.tanh(u)
+    th = tanh(u)  # inline Taylor series near the hover point, libm beyond
     sech2 = 1.0 - th * th
     return sigma * (delta + th), sigma * sech2 * du, -2.0 * sigma * th * sech2 * du * du
 

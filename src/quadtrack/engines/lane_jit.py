@@ -10,8 +10,8 @@ without writing any equation again:
 * :func:`lane_variant` re-jits a compiled function from its own Python source with
   ``inline="always"`` and with every compiled function it reaches (globals, closure cells,
   the implementations of the package's overloads, :data:`quadtrack.jit.OVERLOADS`) replaced
-  by its lane variant, recursively; ``math.tanh`` becomes :func:`~quadtrack.mathfn.tanh_lanes`
-  (≤ 3 ulp) and :func:`~quadtrack.mathfn.sincos` becomes
+  by its lane variant, recursively; ``math.tanh`` and :func:`~quadtrack.mathfn.tanh` become
+  :func:`~quadtrack.mathfn.tanh_lanes` (≤ 3 ulp) and :func:`~quadtrack.mathfn.sincos` becomes
   :func:`~quadtrack.mathfn.sincos_lanes` (equal for |x| < 1e5).
 * :class:`LaneColumnType`: run l's view of a flat struct-of-arrays buffer, element j of lane l
   at ``(off + j)·L + l`` with L = :data:`LANES` a compile-time constant. It supports what the
@@ -393,3 +393,4 @@ def lane_omit(stub) -> None:
 
 
 _SWAP[id(mathfn.sincos)] = lane_variant(mathfn.sincos_lanes)
+_SWAP[id(mathfn.tanh)] = lane_variant(mathfn.tanh_lanes)
