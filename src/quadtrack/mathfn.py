@@ -25,8 +25,9 @@ compute every candidate and select: :func:`sincos_lanes` is :func:`sincos` with 
 quadrant chosen by selects and no libm fallback (equal to it for |x| < 1e5 but at the
 ties of the rounding, NaN for non-finite x, less accurate beyond 1e5); :func:`tanh_lanes`
 is :func:`tanh`'s Taylor series (by Horner) for |x| < 0.4 and
-(1 − e^(−2|x|))/(1 + e^(−2|x|)) above, with e^(−y) by Cody–Waite reduction (k ln 2, ln 2 split in two), a degree-13 Taylor
-polynomial and an exact scale 2^(−k) from an integer shift. :func:`log_lanes` (the
+(1 − e^(−2|x|))/(1 + e^(−2|x|)) above, with e^(−y) by Cody–Waite reduction (k ln 2, ln 2
+split in two), a degree-13 Taylor polynomial and an exact scale 2^(−k) from an integer
+shift. :func:`log_lanes` (the
 Box–Muller logarithm of the noise samples) reads the exponent from the bits:
 x = 2^k m with m ∈ [√½, √2) (a bit cast and an integer shift), then
 ln m = 2 atanh s = f − f²/2 + s(f²/2 + R(s²)) with f = m − 1, s = f/(2 + f) and
@@ -175,7 +176,7 @@ def _tanh_taylor_at(x: float) -> float:
     return x + x * z * p
 
 
-@kernel(inline=True)
+@kernel  # LLVM inlines it; numba-inlined, the run with every model was 1.10× slower, 1.03× so
 def tanh(x: float) -> float:
     """tanh x: the Taylor series (Estrin) for |x| < :data:`TANH_SMALL` (within 0.7 ulp of
     tanh, tests/test_mathfn.py), libm's tanh above and for non-finite x."""
