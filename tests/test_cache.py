@@ -138,7 +138,7 @@ print(" ".join(sorted(compiled)))
                  "model.wind.wind_velocity", "model.disturbances.disturbance_at",
                  "model.sensors.measurement_noise_wide", "model.noise_inputs.draw_sensors_run",
                  "model.noise_inputs.refresh_noise", "engines.fixed_step.tick_measurement",
-                 "model.wind.dryden_derivative", "model.aerodynamics.aero_wrench",
+                 "model.wind.dryden_derivative", "model.aerodynamics.rotor_aero",
                  "controllers.paper.paper_law_held"):
         assert "quadtrack." + name not in got, name
     assert not [g for g in got if ".geometric." in g or ".pid." in g or ".fullstate." in g]

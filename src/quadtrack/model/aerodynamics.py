@@ -169,7 +169,7 @@ def rotor_aero(x: float, y: float, z: float, om: float, u: float, v: float, w: f
             x * fy - y * fx)
 
 
-@kernel
+@kernel(inline=True)  # called, its six arguments cost 10 % of a run with every model
 def aero_wrench(v_air_b, pqr, omega, arm: float, k_T: float, k_Q: float, params):
     """Additional body-frame wrench (Fx, Fy, Fz, Mx, My, Mz) [N, N m] about the centre of
     mass, relative to the ideal rotor model (module docstring; Folk et al. 2023).
