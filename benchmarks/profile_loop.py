@@ -76,8 +76,11 @@ def main() -> int:
                     "sensors, geometric, pid")
     ap.add_argument("--runs", type=int, default=150, help="runs sampled")
     ap.add_argument("--top", type=int, default=25, help="hottest instructions shown")
-    ap.add_argument("--function", default="fixed_step8rk4_loop", help="regular expression: "
-                    "the compiled function whose instructions are shown (default: the loop)")
+    ap.add_argument("--function", default=None, help="regular expression: the compiled "
+                    "function whose instructions are shown (default: the loop)")
+    ap.add_argument("--lanes", type=int, default=0, metavar="N",
+                    help="profile the lane engine on batches of N runs (as ab_batches.py "
+                    "builds them) instead of run_rk4")
     args = ap.parse_args()
     for tool in ("perf", "objdump"):
         if shutil.which(tool) is None:
@@ -88,14 +91,29 @@ def main() -> int:
             env = dict(os.environ, QUADTRACK_PROFILE_CACHE=cache, QUADTRACK_NUMBA_CACHE=cache,
                        NUMBA_CACHE_DIR=cache)
             return subprocess.run([sys.executable, *sys.argv], env=env).returncode
-    from ab_batches import _base  # the same runs as the in-process A/B comparisons
+    from ab_batches import _base, _runs  # the same runs as the in-process A/B comparisons
 
-    from quadtrack.engines import run_rk4
+    from quadtrack.engines import run_batch, run_rk4
     from quadtrack.engines.fixed_step import rk4_loop
+    from quadtrack.engines.lanes import lanes_kernel
 
-    run = _base("quadtrack", args.scenario, args.kind)
-    run_rk4(run)  # compiles
-    cres = rk4_loop.overloads[rk4_loop.signatures[-1]]
+    if args.lanes:
+        runs = _runs("quadtrack", args.scenario, args.kind, args.lanes)
+        run_batch(runs[:4], engine="lanes")  # compiles
+
+        def fly() -> None:
+            run_batch(runs, engine="lanes", chunk=args.lanes)
+        kern, args.function = lanes_kernel, args.function or "lanes10lane_stage"
+        per_call = args.lanes
+    else:
+        run = _base("quadtrack", args.scenario, args.kind)
+        run_rk4(run)  # compiles
+
+        def fly() -> None:
+            run_rk4(run)
+        kern, args.function = rk4_loop, args.function or "fixed_step8rk4_loop"
+        per_call = 1
+    cres = kern.overloads[kern.signatures[-1]]
     funcs = _functions(cres)
     loop = next((a for a, name in funcs if re.search(args.function, name)
                  and not name.startswith(("_ZN7cpython", "cfunc"))), None)
@@ -112,9 +130,10 @@ def main() -> int:
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         time.sleep(1.0)  # perf attaches
         t0 = time.perf_counter()
-        for _ in range(args.runs):
-            run_rk4(run)
-        wall = (time.perf_counter() - t0) / args.runs
+        calls = max(1, args.runs // per_call)
+        for _ in range(calls):
+            fly()
+        wall = (time.perf_counter() - t0) / (calls * per_call)
         perf.send_signal(2)
         perf.wait()
         ips = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip,sym,dso"],
@@ -134,7 +153,7 @@ def main() -> int:
             per[funcs[k][1]] += 1
         elif "libm" in line:
             per[p[1]] += 1
-    ms = wall * 1e3 / max(total, 1)  # ms a run per sample
+    ms = wall * 1e3 / max(total, 1)  # ms a run per sample (both threads' samples on lanes)
     print(f"{args.kind} on {args.scenario}: {wall * 1e3:.2f} ms a run, {total} samples")
     for name, n in per.most_common(12):
         print(f"  {n * ms:7.2f} ms/run  {name}")

@@ -283,9 +283,35 @@ def test_sensor_draw_holds_the_attitude_errors_sines_and_the_angle_sum_gives_the
     assert worst < 1e-15
 
 
+def test_the_pairs_drawn_one_at_a_time_are_draw_sensors_errors_bit_for_bit():
+    """draw_sensor_pair (the lane engine draws the six pairs one after the other, each
+    across its lanes) fills the errors of draw_sensors exactly, pair j in states 2j and
+    2j + 1 and nothing else; the attitude sines follow from attitude_error_trig."""
+    from quadtrack.layout import NNZ, NZ_SENS
+    from quadtrack.model.noise_inputs import attitude_error_trig, draw_sensor_pair, draw_sensors
+    from quadtrack.simulation import Scenario
+
+    rng = np.random.default_rng(21)
+    for _ in range(10):
+        m = SensorModel(position_noise=0.3, velocity_noise=0.0, attitude_noise=0.02,
+                        rate_noise=0.1, velocity_bias=tuple(rng.normal(size=3)),
+                        seed=int(rng.integers(0, 2**53 - 1)))
+        P = Scenario(sensors=m).plant_array()
+        for k in (0, 3, -2, 2**35 + 1):
+            want, got = np.zeros(NNZ), np.zeros(NNZ)
+            draw_sensors(P, k, want)
+            for j in range(6):
+                before = got.copy()
+                draw_sensor_pair(P, k, j, got)
+                changed = np.flatnonzero(got != before)
+                assert set(changed) <= {NZ_SENS + 2 * j, NZ_SENS + 2 * j + 1}
+            attitude_error_trig(got)
+            np.testing.assert_array_equal(got, want)
+
+
 def test_the_one_run_draw_is_the_lane_draw_bit_for_bit():
     """draw_sensors_run (one run: the normals 8-wide into the buffer's scratch) fills the
-    samples of draw_sensors (the lane engine's, pair by pair) bit for bit, for random
+    samples of draw_sensors (the lane engine's, pair by pair across lanes) bit for bit, for random
     sensor models, ticks (negative and large included) and seeds."""
     from quadtrack.layout import NNZ, NZ_WORK
     from quadtrack.model.noise_inputs import draw_sensors, draw_sensors_run

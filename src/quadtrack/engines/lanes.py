@@ -44,6 +44,7 @@ from ..controllers.registry import law_held
 from ..jit import kernel
 from ..layout import (
     NNZ,
+    NPLANT,
     NZ_DRY,
     NZ_MOT,
     NZ_SENS,
@@ -52,7 +53,13 @@ from ..layout import (
 )
 from ..model.actuator import rotor_speed_limits
 from ..model.flown import Flown, FlownType, has_motor_noise, has_sensors, noise_sources
-from ..model.noise_inputs import draw_dryden, draw_motors, draw_sensors, noise_due
+from ..model.noise_inputs import (
+    attitude_error_trig,
+    draw_dryden,
+    draw_motors,
+    draw_sensor_pair,
+    noise_due,
+)
 from ..references import reference_eval_call
 from .fixed_step import step_outcome
 from .lane_jit import (
@@ -77,7 +84,8 @@ _noise_due = lane_variant(noise_due)
 _has_sensors = lane_variant(has_sensors)
 _has_motor_noise = lane_variant(has_motor_noise)
 _draw_dryden = lane_variant(draw_dryden)
-_draw_sensors = lane_variant(draw_sensors)
+_draw_sensor_pair = lane_variant(draw_sensor_pair)
+_attitude_error_trig = lane_variant(attitude_error_trig)
 _draw_motors = lane_variant(draw_motors)
 
 
@@ -160,9 +168,13 @@ def _noise_block(flown, i, Pl, NZ, TZ, F, noisy, active):
             for l in range(L):
                 _draw_dryden(lane_column(Pl, l), int(F[L + l]), lane_column(TZ, l))
             _keep(NZ, TZ, F[0:L], NZ_DRY, NZ_DRY + 3)
-        if any_s:
+        if any_s:  # pair by pair across the lanes (draw_sensor_pair says why)
+            for j in range(NPLANT // 2):
+                for l in range(L):
+                    _draw_sensor_pair(lane_column(Pl, l), int(F[4 * L + l]), j,
+                                      lane_column(TZ, l))
             for l in range(L):
-                _draw_sensors(lane_column(Pl, l), int(F[4 * L + l]), lane_column(TZ, l))
+                _attitude_error_trig(lane_column(TZ, l))
             _keep(NZ, TZ, F[2 * L:3 * L], NZ_SENS, NZ_MOT)
         if any_m:
             for l in range(L):
