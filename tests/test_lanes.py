@@ -298,3 +298,54 @@ def test_lane_noise_draws_the_samples_of_refresh_noise():
         np.testing.assert_array_equal(got[:len(runs), :NZ_WORK], nz[:, :NZ_WORK])
         assert np.all(got[len(runs):] == 0.0)  # padding lanes draw nothing
     assert np.count_nonzero(nz[:9, NZ_MOT:NZ_MOT + 4]) == 4 * 4  # the odd runs' motor noise
+
+
+def test_model_flags_are_constants_only_where_every_run_shares_them():
+    """Flown.exact_of: the per-run model flags (model_flags, the compiled tests of P) become
+    the kernel's constants when all runs agree, and stay per-run tests when they do not
+    (the same switches either way); the two kinds of kernel are told apart by their key."""
+    from quadtrack.model.flown import EXACT, K_AERO, K_MOTORS, K_WIND_GUST, Flown, model_flags
+    from quadtrack.model.wind import WindGust, WindModel
+
+    lag = load_scenario("conditions/motor_lag")
+    drag = lag.with_(aero=load_scenario("conditions/drag").aero)
+    gust = lag.with_(wind=WindModel(gust=WindGust((0.0, 2.0, 0.0), start=3.0)))
+    f_drag = model_flags(drag.plant_array())
+    assert len(f_drag) == len(EXACT) and f_drag[K_MOTORS] and f_drag[K_AERO]
+    assert not f_drag[K_WIND_GUST] and model_flags(gust.plant_array())[K_WIND_GUST]
+    same = Flown.exact_of([drag.plant_array(), drag.with_(seed=3).plant_array()])
+    assert same.exact == f_drag and "/exact:" in same.key
+    mixed = Flown.exact_of([drag.plant_array(), gust.plant_array()])
+    assert mixed.exact == () and mixed == Flown.union([drag.plant_array(), gust.plant_array()])
+    assert mixed.key != same.key and mixed.motors and mixed.environment
+    assert Flown.exact_of([load_scenario("paper").plant_array()]).exact == (False,) * len(EXACT)
+
+
+def test_runs_with_different_environments_on_one_lane_kernel_equal_the_scalar_runs():
+    """Runs whose models differ under one set of switches (motors on some; drag, a wind
+    sinusoid and gust, a sinusoidal external force on others): the lane kernel tests those
+    flags per lane (both sides computed, the run's taken), and every run ends as on the
+    scalar kernel, metrics within 1e-12."""
+    from quadtrack.model.disturbances import Disturbance, DisturbanceProfile
+    from quadtrack.model.wind import WindGust, WindModel, WindSinusoid
+
+    lag = load_scenario("conditions/motor_lag")
+    circle = load_scenario("circle_rigid")
+    runs = _jitter(lag.with_(aero=load_scenario("conditions/drag").aero), 3, 11)
+    runs += _jitter(lag.with_(wind=WindModel(
+        constant=(1.0, 0.0, 0.0), sinusoid=WindSinusoid((0.0, 1.0, 0.0), 1.5),
+        gust=WindGust((0.0, 0.0, 0.5), start=4.0, rise_time=0.8))), 3, 12)
+    runs += _jitter(circle.with_(disturbance=Disturbance(force=DisturbanceProfile(
+        amplitude=(0.3, 0.0, 0.0), frequency=2.0))), 3, 13)
+    lane, scal = run_batch(runs, engine="lanes"), run_batch(runs, engine="scalar")
+    assert np.array_equal(lane.reason, scal.reason)
+    assert np.array_equal(lane.t_end, scal.t_end)
+    a, b = lane.metrics_array(), scal.metrics_array()
+    cont = [j for j, c in enumerate(METRIC_COLUMNS) if c not in EVENTS]
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    ok = ~np.isnan(b[:, cont])
+    rel = np.abs(a[:, cont] - b[:, cont])[ok] / np.maximum(np.abs(b[:, cont]), 1e-2)[ok]
+    assert rel.max() < 1e-12
+    # the three environments moved the vehicle differently (each part was flown)
+    err = b[:, METRIC_COLUMNS.index("e_x_rms")]
+    assert len({round(float(e), 6) for e in err}) == len(runs)

@@ -71,7 +71,25 @@ from .layout import (
 from .model.actuator import actuate, allocate_speeds_signed, rotor_speed_limits
 from .model.aerodynamics import NAERO, aero_wrench
 from .model.disturbances import NDIST, disturbance_at
-from .model.flown import Flown, FlownType, has_environment, has_motors
+from .model.flown import (
+    K_AERO,
+    K_DIST,
+    K_DRYDEN,
+    K_ENV,
+    K_MOTORS,
+    K_WIND,
+    K_WIND_GUST,
+    K_WIND_SINE,
+    Flown,
+    FlownType,
+    has_aero,
+    has_disturbance,
+    has_dryden,
+    has_environment,
+    has_motors,
+    has_wind,
+    known,
+)
 from .model.motors import motor_command, motor_derivative
 from .model.rotations import (
     attitude_trig,
@@ -82,7 +100,7 @@ from .model.rotations import (
 )
 from .model.rotors import wrench_from_squared_speeds_scalar
 from .model.vehicle import plant_derivative_t
-from .model.wind import D_ON, NWIND, dryden_derivative, wind_velocity
+from .model.wind import NWIND, dryden_derivative, wind_velocity
 from .references import reference_eval
 
 MODE_FRESH = 0  # the controller evaluated at (t, x): command and controller-state derivatives
@@ -223,7 +241,7 @@ def _actuator_chain(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
     env = flown.flown.environment  # aerodynamics read the rotor speeds at every stage
     if flown.flown.motors:  # compiled with motors; P says whether this run has them
         def impl(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
-            if has_motors(P):
+            if known(flown, K_MOTORS, has_motors(P)):
                 motor_side(x, P, C, nz, u_cmd, omega, u_act, dx)
             elif fresh:
                 actuate(u_cmd, C, P, omega, u_act, report or env)
@@ -246,8 +264,8 @@ def _environment_forces(flown, t, x, tr, omega, P, nz, dx):
         return None
     if flown.flown.environment:
         def impl(flown, t, x, tr, omega, P, nz, dx):
-            if has_environment(P):
-                return environment(t, x, tr, omega, P, nz, dx)
+            if known(flown, K_ENV, has_environment(P)):
+                return environment(flown, t, x, tr, omega, P, nz, dx)
             return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     else:
         def impl(flown, t, x, tr, omega, P, nz, dx):
@@ -291,23 +309,25 @@ def motor_side(x, P, C, nz, u_cmd, omega, u_act, dx) -> None:
 
 
 @kernel(inline=True)  # called, 8 % of a run with every model (seven arguments' fields)
-def environment(t, x, tr, omega, P, nz, dx):
+def environment(flown, t, x, tr, omega, P, nz, dx):
     """(earth-frame force [N], body moment [N m]) of the wind and aerodynamics and of the
-    time-varying disturbances at (t, x); writes the Dryden filter derivatives into dx."""
+    time-varying disturbances at (t, x); writes the Dryden filter derivatives into dx.
+    Each part is tested per run, or known for every run (:func:`~.model.flown.known`)."""
     rows = rotation_rows_t(tr)
     fe0, fe1, fe2 = 0.0, 0.0, 0.0
     mb0, mb1, mb2 = 0.0, 0.0, 0.0
     wn, we, wd = 0.0, 0.0, 0.0
-    if P[P_WIND] > 0.5:
+    if known(flown, K_WIND, has_wind(P)):
         wp = P[P_WIND + 1:P_WIND + 1 + NWIND]
-        if wp[D_ON] > 0.5:
+        if known(flown, K_DRYDEN, has_dryden(P)):
             xd = (x[IDRY], x[IDRY + 1], x[IDRY + 2], x[IDRY + 3], x[IDRY + 4])
             (dx[IDRY], dx[IDRY + 1], dx[IDRY + 2], dx[IDRY + 3], dx[IDRY + 4]) = \
                 dryden_derivative(xd, (nz[NZ_DRY], nz[NZ_DRY + 1], nz[NZ_DRY + 2]), wp)
         else:
             xd = (0.0, 0.0, 0.0, 0.0, 0.0)
-        wn, we, wd = wind_velocity(t, xd, wp)
-    if P[P_AERO] > 0.5:
+        wn, we, wd = wind_velocity(t, xd, wp, known(flown, K_WIND_SINE, True),
+                                   known(flown, K_WIND_GUST, True))
+    if known(flown, K_AERO, has_aero(P)):
         vb = earth_to_body(rows, x[IVX] - wn, x[IVY] - we, x[IVZ] - wd)
         fx, fy, fz, mx, my, mz = aero_wrench(vb, (x[IP], x[IQ], x[IR]),
                                              (omega[0], omega[1], omega[2], omega[3]),
@@ -316,7 +336,7 @@ def environment(t, x, tr, omega, P, nz, dx):
         a0, a1, a2 = body_to_earth(rows, fx, fy, fz)
         fe0, fe1, fe2 = fe0 + a0, fe1 + a1, fe2 + a2
         mb0, mb1, mb2 = mb0 + mx, mb1 + my, mb2 + mz
-    if P[P_DIST] > 0.5:
+    if known(flown, K_DIST, has_disturbance(P)):
         fx, fy, fz, tx, ty, tz = disturbance_at(t, P[P_DIST + 1:P_DIST + 1 + NDIST])
         b0, b1, b2 = earth_to_body(rows, tx, ty, tz)
         fe0, fe1, fe2 = fe0 + fx, fe1 + fy, fe2 + fz

@@ -378,10 +378,17 @@ def _subset(arrs: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, np.ndarra
     return {k: v[idx] for k, v in arrs.items()}
 
 
-def _kernel_args(arrs: dict[str, np.ndarray], law
+def lane_flown(arrs: dict[str, np.ndarray]) -> Flown:
+    """The models the lane kernels of these packed runs compile: their union, with the
+    per-run flags as constants where all runs share them (:meth:`Flown.exact_of`)."""
+    return Flown.exact_of(arrs["P"])
+
+
+def _kernel_args(arrs: dict[str, np.ndarray], law, flown: Flown
                  ) -> tuple[tuple, tuple[np.ndarray, ...], list[list[int]]]:
     """(the arguments of :func:`lanes_kernel`, the outputs among them: reason, t_end, acc,
-    stats, the runs of each group) for packed runs of one option set."""
+    stats, the runs of each group) for packed runs of one option set; ``flown``: the
+    whole batch's :func:`lane_flown` (these runs may be a part of it)."""
     N, n = arrs["X0"].shape
     if N and np.any(arrs["O"] != arrs["O"][0]):
         raise ValueError("lane kernel arguments: the runs must share one option set")
@@ -423,22 +430,25 @@ def _kernel_args(arrs: dict[str, np.ndarray], law
     args = (X, arrs["nsteps"][first], arrs["dt"][first], arrs["log_every"][first],
             arrs["plant_model"][first], Pl, Cl, LaneOptions(arrs["O"][0]), arrs["ref_kind"][first],
             arrs["RP"][first], LIMS, t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason,
-            t_end, active, noisy, measured, LaneRows(n), law, Flown.union(arrs["P"]))
+            t_end, active, noisy, measured, LaneRows(n), law, flown)
     return args, (reason, t_end, acc, S), lanes
 
 
-def run_lane_groups(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
+def run_lane_groups(arrs: dict[str, np.ndarray], law, flown: Flown | None = None
+                    ) -> tuple[np.ndarray, ...]:
     """(reason, t_end, acc, stats) of the packed runs (:func:`quadtrack.engines.batch.pack`)
     of one law and one set of models, every run :func:`lane_eligible`: grouped by
     :func:`group_key`, padded to whole groups (the padding lanes copy a run and are not
-    reported); the groups of an option set in parallel, one option set after the other."""
+    reported); the groups of an option set in parallel, one option set after the other.
+    ``flown``: the kernels' models (default :func:`lane_flown` of these runs)."""
     N = arrs["X0"].shape[0]
+    flown = lane_flown(arrs) if flown is None else flown
     out_reason = np.empty(N, dtype=np.int64)
     out_t = np.empty(N)
     out_acc = np.empty((N, 4, NACC))
     out_S = np.empty((N, NSTAT))
     for idx in option_sets(arrs):
-        args, (reason, t_end, acc, S), lanes = _kernel_args(_subset(arrs, idx), law)
+        args, (reason, t_end, acc, S), lanes = _kernel_args(_subset(arrs, idx), law, flown)
         lanes_kernel(*args)
         for g, m in enumerate(lanes):
             k, runs = len(m), idx[m]
@@ -471,9 +481,10 @@ def uncompiled_option_sets(arrs: dict[str, np.ndarray], law) -> int:
     compile that many kernels. Reads numba's dispatcher cache (internal API): every set
     counts as uncompiled where it cannot tell."""
     sets = option_sets(arrs)
+    flown = lane_flown(arrs)
     missing = 0
     for idx in sets:
-        args, _, _ = _kernel_args(probe_run(arrs, idx[:1]), law)
+        args, _, _ = _kernel_args(probe_run(arrs, idx[:1]), law, flown)
         try:
             sig = tuple(lanes_kernel.typeof_pyval(a) for a in args)
             if sig in lanes_kernel.overloads or \
@@ -500,7 +511,7 @@ def lanes_supported(law, flown_key: str, arrs: dict[str, np.ndarray]) -> bool:
     if key in _UNSUPPORTED:
         return False
     try:
-        run_lane_groups(lanes_probe(arrs), law)
+        run_lane_groups(lanes_probe(arrs), law, lane_flown(arrs))
     except Exception as exc:  # a numba typing or lowering error: the law's code
         from numba.core.errors import NumbaError
 

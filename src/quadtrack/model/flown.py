@@ -16,19 +16,27 @@ the type (the closed loop's dispatchers :func:`~quadtrack.closedloop.actuator_ch
 :func:`~quadtrack.closedloop.environment_forces`, …). A switch on means the code is
 compiled; whether a given run uses it is still its ``P`` flag, so one loop compiled for the
 union of several runs' switches (:meth:`Flown.union`) flies each of them exactly.
+
+The lane engine goes one step further (:meth:`Flown.exact_of`): where every run of a batch
+has the same per-run flags (:data:`EXACT`: motors, environment, wind, Dryden, aerodynamics,
+disturbances, the wind's sinusoid and gust), their values are compile-time constants too
+(:func:`known`). A per-run branch in a loop vectorised across runs computes both sides for
+every lane; with the flags known, the side no run takes is not computed (an every-model
+batch: 1.33× the runs/s, benchmarks/README.md).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import types
+from numba.core.errors import TypingError
 from numba.extending import NativeValue, models, register_model, typeof_impl, unbox
 
-from ..jit import kernel
+from ..jit import compiled_overload, kernel
 from ..layout import P_AERO, P_DIST, P_MOT, P_SENS, P_STEPS, P_WIND
-from .wind import D_ON
+from .wind import D_ON, NWIND, gust_on, sine_on
 
 #: The switches, in the order of the type's key.
 SWITCHES = ("motors", "environment", "sensors", "noise")
@@ -46,6 +54,24 @@ def has_motors(P) -> bool:
 def has_environment(P) -> bool:
     """The run has wind, aerodynamics or time-varying disturbances."""
     return P[P_WIND] + P[P_AERO] + P[P_DIST] > 0.5
+
+
+@kernel
+def has_wind(P) -> bool:
+    """The run has wind (mean, sinusoid, gust or turbulence)."""
+    return P[P_WIND] > 0.5
+
+
+@kernel
+def has_aero(P) -> bool:
+    """The run has aerodynamic effects (drag, rotor drag, flapping …)."""
+    return P[P_AERO] > 0.5
+
+
+@kernel
+def has_disturbance(P) -> bool:
+    """The run has time-varying external forces or torques."""
+    return P[P_DIST] > 0.5
 
 
 @kernel
@@ -74,6 +100,26 @@ def noise_sources(P) -> bool:
     return has_dryden(P) or has_sensors(P) or has_motor_noise(P)
 
 
+#: The per-run flags :meth:`Flown.exact_of` can make compile-time, in the order of
+#: :func:`model_flags` (indices K_…, the ``k`` of :func:`known`).
+EXACT = ("motors", "environment", "wind", "dryden", "aero", "disturbance", "wind_sine",
+         "wind_gust")
+K_MOTORS, K_ENV, K_WIND, K_DRYDEN, K_AERO, K_DIST, K_WIND_SINE, K_WIND_GUST = range(len(EXACT))
+
+
+def model_flags(P) -> tuple[bool, ...]:
+    """The :data:`EXACT` flags of one run's true-plant array P (the compiled tests above,
+    called from Python)."""
+    P = np.ascontiguousarray(P, dtype=float)
+    if P.shape[0] <= P_STEPS:
+        return (False,) * len(EXACT)
+    wind = bool(has_wind(P))
+    wp = P[P_WIND + 1:P_WIND + 1 + NWIND]
+    return (bool(has_motors(P)), bool(has_environment(P)), wind, bool(has_dryden(P)),
+            bool(has_aero(P)), bool(has_disturbance(P)), wind and bool(sine_on(wp)),
+            wind and bool(gust_on(wp)))
+
+
 @dataclass(frozen=True)
 class Flown:
     """The optional models of a run: motor lags, environment (wind, aerodynamics,
@@ -85,6 +131,8 @@ class Flown:
     sensors: bool = False
     noise: bool = False
     held: bool = False  #: the zero-order-hold evaluation is compiled (not a model: the engine's)
+    #: () or every run's :func:`model_flags` (the same for all runs of the loop)
+    exact: tuple[bool, ...] = ()
 
     @classmethod
     def of(cls, P, held: bool = False) -> Flown:
@@ -104,10 +152,22 @@ class Flown:
         fl = [cls.of(r) for r in rows]
         return cls(*(any(getattr(f, s) for f in fl) for s in SWITCHES), held=bool(held))
 
+    @classmethod
+    def exact_of(cls, rows, held: bool = False) -> Flown:
+        """:meth:`union`, and where every row has the same :func:`model_flags`, those
+        flags (``exact``: the lane engine compiles them as constants; one kernel per
+        combination, as per set of switches)."""
+        fl = cls.union(rows, held=held)
+        flags = {model_flags(r) for r in rows}
+        return replace(fl, exact=flags.pop()) if len(flags) == 1 else fl
+
     @property
     def key(self) -> str:
         on = [s for s in (*SWITCHES, "held") if getattr(self, s)]
-        return "+".join(on) if on else "ideal"
+        key = "+".join(on) if on else "ideal"
+        if self.exact:
+            key += "/exact:" + "".join("1" if f else "0" for f in self.exact)
+        return key
 
 
 class FlownType(types.Type):
@@ -141,3 +201,27 @@ register_model(FlownType)(models.OpaqueModel)
 @unbox(FlownType)
 def _unbox_flown(typ, obj, c):
     return NativeValue(c.context.get_dummy_value())
+
+
+def known(flown, k, cond) -> bool:  # pragma: no cover - compiled only
+    """``cond`` (this run's flag k of :data:`EXACT`, tested at run time), or the value every
+    run has where ``flown`` knows it (:attr:`Flown.exact`): then a compile-time constant,
+    and the branch it guards is compiled away where no run takes it."""
+    raise NotImplementedError("compiled code only")
+
+
+@compiled_overload(known)
+def _known(flown, k, cond):
+    if not isinstance(flown, FlownType):
+        return None
+    if not flown.flown.exact:
+        def runtime(flown, k, cond):
+            return cond
+        return runtime
+    if not isinstance(k, types.IntegerLiteral):
+        raise TypingError("known(): the flag index must be a constant (flown.K_...)")
+    value = flown.flown.exact[k.literal_value]
+
+    def constant(flown, k, cond):
+        return value
+    return constant

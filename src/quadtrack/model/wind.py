@@ -382,13 +382,27 @@ def gust_shape(tau: float, rise: float, hold: float) -> float:
 
 
 @kernel
-def wind_deterministic(t: float, params):
-    """Mean + sinusoid + gust wind (north, east, down) [m/s] at time t [s]."""
+def sine_on(params) -> bool:
+    """The wind's sinusoid has an amplitude (its sine is taken only then)."""
+    return any_nonzero3(params, W_SIN_AMP)
+
+
+@kernel
+def gust_on(params) -> bool:
+    """The wind's 1 − cos gust has an amplitude (its shape is evaluated only then)."""
+    return any_nonzero3(params, W_GUST_AMP)
+
+
+@kernel
+def wind_deterministic(t: float, params, sine: bool = True, gust: bool = True):
+    """Mean + sinusoid + gust wind (north, east, down) [m/s] at time t [s]. ``sine``,
+    ``gust`` False: the caller knows the term is off (a compile-time constant in the lane
+    engine, where a branch taken by no lane would still be computed for every lane)."""
     s = 0.0  # the sine only where the sinusoid has an amplitude (ideal and mean winds skip it)
-    if any_nonzero3(params, W_SIN_AMP):
+    if sine and sine_on(params):
         s, _ = sincos(params[W_SIN_FREQ] * t + params[W_SIN_PHASE])
     g = 0.0  # the gust's shape only where it has an amplitude, as the sine
-    if any_nonzero3(params, W_GUST_AMP):
+    if gust and gust_on(params):
         g = gust_shape(t - params[W_GUST_START], params[W_GUST_RISE], params[W_GUST_HOLD])
     return (params[W_CONST] + s * params[W_SIN_AMP] + g * params[W_GUST_AMP],
             params[W_CONST + 1] + s * params[W_SIN_AMP + 1] + g * params[W_GUST_AMP + 1],
@@ -478,9 +492,10 @@ def dryden_initial_state(params):
 
 
 @kernel
-def wind_velocity(t: float, x, params):
-    """Total wind (north, east, down) [m/s] at t [s], Dryden filter states x (5-tuple)."""
-    wn, we, wd = wind_deterministic(t, params)
+def wind_velocity(t: float, x, params, sine: bool = True, gust: bool = True):
+    """Total wind (north, east, down) [m/s] at t [s], Dryden filter states x (5-tuple);
+    ``sine``, ``gust`` as :func:`wind_deterministic`."""
+    wn, we, wd = wind_deterministic(t, params, sine, gust)
     u, v, w = dryden_output(x, params)
     tn, te, td = turbulence_to_earth(u, v, w, params)
     return (wn + tn, we + te, wd + td)
