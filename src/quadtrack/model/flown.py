@@ -22,7 +22,7 @@ has the same per-run flags (:data:`EXACT`: motors, environment, wind, Dryden, ae
 disturbances, the wind's sinusoid and gust), their values are compile-time constants too
 (:func:`known`). A per-run branch in a loop vectorised across runs computes both sides for
 every lane; with the flags known, the side no run takes is not computed (an every-model
-batch: 1.33× the runs/s, benchmarks/README.md).
+batch: 1.26× the runs/s, benchmarks/README.md).
 """
 
 from __future__ import annotations
