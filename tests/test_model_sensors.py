@@ -252,12 +252,12 @@ def test_numpy_inputs_are_accepted_and_frozen_to_tuples():
 
 
 def test_sensor_draw_holds_the_attitude_errors_sines_and_the_angle_sum_gives_the_measured_trig():
-    """draw_sensors stores sin e and cos e − 1 of the three attitude errors beside them; the
+    """draw_sensors_run stores sin e and cos e − 1 of the three attitude errors beside them; the
     measured attitude's trig by the angle sum (what continuous control evaluates instead of
     three more sines) equals the trig of x + e to a few ulp, and zero errors give the
     state's trig exactly (bit for bit)."""
     from quadtrack.layout import NNZ, NZ_SENS, NZ_SENS_TRIG, P_SENS
-    from quadtrack.model.noise_inputs import draw_sensors
+    from quadtrack.model.noise_inputs import draw_sensors_run
     from quadtrack.model.rotations import attitude_trig, attitude_trig_shifted
     from quadtrack.simulation import Scenario
 
@@ -267,7 +267,7 @@ def test_sensor_draw_holds_the_attitude_errors_sines_and_the_angle_sum_gives_the
     worst = 0.0
     for k in range(200):
         buf = np.zeros(NNZ)
-        draw_sensors(P, k, buf)
+        draw_sensors_run(P, k, buf)
         e = buf[NZ_SENS + IPHI:NZ_SENS + IPHI + 3]
         np.testing.assert_array_equal(e, np.array(measurement_error(
             P[P_SENS + 1:P_SENS + 1 + NSENSOR], k))[IPHI:IPHI + 3])
@@ -283,38 +283,17 @@ def test_sensor_draw_holds_the_attitude_errors_sines_and_the_angle_sum_gives_the
     assert worst < 1e-15
 
 
-def test_the_pairs_drawn_one_at_a_time_are_draw_sensors_errors_bit_for_bit():
-    """draw_sensor_pair (the lane engine draws the six pairs one after the other, each
-    across its lanes) fills the errors of draw_sensors exactly, pair j in states 2j and
-    2j + 1 and nothing else; the attitude sines follow from attitude_error_trig."""
-    from quadtrack.layout import NNZ, NZ_SENS
-    from quadtrack.model.noise_inputs import attitude_error_trig, draw_sensor_pair, draw_sensors
-    from quadtrack.simulation import Scenario
-
-    rng = np.random.default_rng(21)
-    for _ in range(10):
-        m = SensorModel(position_noise=0.3, velocity_noise=0.0, attitude_noise=0.02,
-                        rate_noise=0.1, velocity_bias=tuple(rng.normal(size=3)),
-                        seed=int(rng.integers(0, 2**53 - 1)))
-        P = Scenario(sensors=m).plant_array()
-        for k in (0, 3, -2, 2**35 + 1):
-            want, got = np.zeros(NNZ), np.zeros(NNZ)
-            draw_sensors(P, k, want)
-            for j in range(6):
-                before = got.copy()
-                draw_sensor_pair(P, k, j, got)
-                changed = np.flatnonzero(got != before)
-                assert set(changed) <= {NZ_SENS + 2 * j, NZ_SENS + 2 * j + 1}
-            attitude_error_trig(got)
-            np.testing.assert_array_equal(got, want)
-
-
 def test_the_one_run_draw_is_the_lane_draw_bit_for_bit():
     """draw_sensors_run (one run: the normals 8-wide into the buffer's scratch) fills the
-    samples of draw_sensors (the lane engine's, pair by pair across lanes) bit for bit, for random
-    sensor models, ticks (negative and large included) and seeds."""
-    from quadtrack.layout import NNZ, NZ_WORK
-    from quadtrack.model.noise_inputs import draw_sensors, draw_sensors_run
+    samples of the lane engine's draw (draw_sensor_pair for the six pairs, each across the
+    lanes, then attitude_error_trig) bit for bit, for random sensor models, ticks (negative
+    and large included) and seeds; each pair writes its two states and nothing else."""
+    from quadtrack.layout import NNZ, NZ_SENS, NZ_WORK
+    from quadtrack.model.noise_inputs import (
+        attitude_error_trig,
+        draw_sensor_pair,
+        draw_sensors_run,
+    )
     from quadtrack.simulation import Scenario
 
     rng = np.random.default_rng(12)
@@ -327,7 +306,11 @@ def test_the_one_run_draw_is_the_lane_draw_bit_for_bit():
         P = Scenario(sensors=m).plant_array()
         for k in (0, 1, 7, -5, 10**6, 2**40 + 3, int(rng.integers(0, 2**31))):
             a, b = np.zeros(NNZ), np.zeros(NNZ)
-            draw_sensors(P, k, a)
+            for j in range(6):
+                before = a.copy()
+                draw_sensor_pair(P, k, j, a)
+                assert set(np.flatnonzero(a != before)) <= {NZ_SENS + 2 * j, NZ_SENS + 2 * j + 1}
+            attitude_error_trig(a)
             draw_sensors_run(P, k, b)
             np.testing.assert_array_equal(b[:NZ_WORK], a[:NZ_WORK])
             assert np.all(np.isfinite(b[:NZ_WORK])) and np.any(b[:NZ_WORK] != 0.0)

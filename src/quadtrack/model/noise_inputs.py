@@ -33,7 +33,7 @@ from .flown import (
     noise_sources,  # noqa: F401  (re-exported)
 )
 from .noise import normal
-from .sensors import NSENSOR, S_SEED, measurement_noise, measurement_noise_wide, pair_error
+from .sensors import NSENSOR, S_SEED, measurement_noise_wide, pair_error
 from .wind import D_SEED, NWIND, dryden_noise_at_index
 
 #: Noise channels of the motor-command noise (one per rotor).
@@ -70,19 +70,12 @@ def attitude_error_trig(nz) -> None:
 
 
 @kernel
-def draw_sensors(P, k, nz) -> None:
-    """The sensor errors of control tick k into nz, and their :func:`attitude_error_trig`."""
-    measurement_noise(P[P_SENS + 1:P_SENS + 1 + NSENSOR], k, nz[NZ_SENS:NZ_SENS + 12])
-    attitude_error_trig(nz)
-
-
-@kernel
 def draw_sensor_pair(P, k, j, nz) -> None:
-    """Pair j (plant states 2j, 2j + 1) of :func:`draw_sensors`' errors into nz: one turn
-    of :func:`~.sensors.measurement_noise`'s loop. The lane engine draws pair after pair,
-    each across all its lanes: with the pairs' loop inside the lanes' loop, the compiler
-    vectorised the six pairs (gathers, two of eight slots idle) and left the lanes'
-    attitude sines scalar."""
+    """Pair j (plant states 2j, 2j + 1) of the sensor errors of control tick k into nz: one
+    turn of :func:`~.sensors.measurement_noise`'s loop (then :func:`attitude_error_trig`).
+    The lane engine draws pair after pair, each across all its lanes: with the pairs' loop
+    inside the lanes' loop, the compiler vectorised the six pairs (gathers, two of eight
+    slots idle) and left the lanes' attitude sines scalar."""
     params = P[P_SENS + 1:P_SENS + 1 + NSENSOR]
     nz[NZ_SENS + 2 * j], nz[NZ_SENS + 2 * j + 1] = pair_error(params, int(params[S_SEED]),
                                                               2 * j, k)
@@ -90,8 +83,9 @@ def draw_sensor_pair(P, k, j, nz) -> None:
 
 @kernel
 def draw_sensors_run(P, k, nz) -> None:
-    """:func:`draw_sensors` bit for bit for one run, the normals drawn 8-wide into the
-    buffer's scratch block (:func:`~.sensors.measurement_noise_wide`)."""
+    """The sensor errors of control tick k into nz and their :func:`attitude_error_trig`
+    (bit for bit the lane engine's :func:`draw_sensor_pair` draws), the normals drawn 8-wide
+    into the buffer's scratch block (:func:`~.sensors.measurement_noise_wide`)."""
     measurement_noise_wide(P[P_SENS + 1:P_SENS + 1 + NSENSOR], k, nz[NZ_SENS:NZ_SENS + 12],
                            nz[NZ_WORK:NZ_WORK + 16])
     attitude_error_trig(nz)
