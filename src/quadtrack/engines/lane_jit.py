@@ -49,7 +49,8 @@ from .. import mathfn
 from ..jit import FASTMATH, OVERLOADS
 
 #: Lanes per group: runs advancing in lockstep (8 AVX-512 or 2 × 4 AVX2 doubles per
-#: instruction, unrolled; measured in benchmarks/lane_engine.py).
+#: instruction, unrolled; 16 lanes ran the every-model batch at 0.987× the runs/s,
+#: benchmarks/README.md, "Tried and not adopted").
 LANES = 32
 
 _OPTS = {"fastmath": set(FASTMATH), "error_model": "numpy"}
