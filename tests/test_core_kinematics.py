@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadtrack import VehicleParams
-from quadtrack.model.actuator import actuate
+from quadtrack.model.actuator import actuate, allocation_priority
 from quadtrack.model.rotations import (
     euler_rate_matrix,
     euler_rate_matrix_inv,
@@ -110,6 +110,31 @@ def test_mixer_round_trip(w2):
     np.testing.assert_allclose(back, w2, atol=1e-9 * (1 + max(w2)))
 
 
+@given(st.floats(0.05, 50.0), st.floats(1e-4, 1.0), st.floats(1e-4, 1.0), st.floats(1e-4, 1.0),
+       st.floats(0.02, 2.0), st.floats(0.05, 5.0), st.floats(0.005, 0.5))
+def test_vehicle_block_packs_the_exact_reciprocals(m, jx, jy, jz, arm, ct, cq):
+    """The block's reciprocals (layout: V_IM …) are the IEEE quotients of its parameters,
+    the ones the compiled code divided at every evaluation before they were packed, and
+    the mixer's inverse with them inverts the forward mixer."""
+    from quadtrack.layout import V_IJXX, V_IJYY, V_IJZZ, V_IKL2, V_IKQ4, V_IKT4, V_IM
+    v = VehicleParams(mass=m, Jxx=jx, Jyy=jy, Jzz=jz, arm=arm, C_T=ct, C_Q=cq)
+    a = v.to_array()
+    kt, kq = v.k_t, v.k_q
+    assert a[V_IM] == 1.0 / m and a[V_IJXX] == 1.0 / jx and a[V_IJYY] == 1.0 / jy
+    assert a[V_IJZZ] == 1.0 / jz and a[V_IKT4] == 1.0 / (4.0 * kt)
+    assert a[V_IKL2] == 1.0 / (2.0 * arm * kt) and a[V_IKQ4] == 1.0 / (4.0 * kq)
+    u, back = np.empty(4), np.empty(4)
+    w2 = np.array([900.0, 1600.0, 2500.0, 400.0])
+    wrench_from_squared_speeds(w2, a, u)
+    squared_speeds_from_wrench(u, a, back)
+    np.testing.assert_allclose(back, w2, rtol=1e-12)
+
+
+def test_allocation_priority_is_the_true_vehicles_mode():
+    assert allocation_priority(VehicleParams().to_array())  # the default firmware
+    assert not allocation_priority(VehicleParams(allocation="clip").to_array())
+
+
 def test_mixer_layout_and_hover():
     v = VehicleParams()
     veh = v.to_array()
@@ -134,7 +159,7 @@ def test_rotor_limits_clip_and_wrench_is_that_of_clipped_rotors():
     P = v.to_array()
     u_cmd = np.array([12.0, 0.3, -0.2, 0.01])  # far beyond what 60 rad/s rotors give
     omega, u_act = np.empty(4), np.empty(4)
-    actuate(u_cmd, P, P, omega, u_act, True)
+    actuate(u_cmd, P, P, omega, u_act, True, allocation_priority(P))
     assert np.all(omega <= 60.0) and np.all(omega >= 10.0)
     expected = np.empty(4)
     wrench_from_squared_speeds(omega**2, P, expected)
@@ -142,7 +167,7 @@ def test_rotor_limits_clip_and_wrench_is_that_of_clipped_rotors():
     assert u_act[0] < u_cmd[0]
     # without limits the actuator is ideal: the wrench passes unchanged
     Pf = VehicleParams().to_array()
-    actuate(u_cmd, Pf, Pf, omega, u_act, True)
+    actuate(u_cmd, Pf, Pf, omega, u_act, True, allocation_priority(Pf))
     np.testing.assert_allclose(u_act, u_cmd, rtol=1e-12, atol=1e-15)
 
 
@@ -152,7 +177,7 @@ def test_belief_mismatch_changes_produced_wrench():
     belief = VehicleParams().to_array()
     u_cmd = np.array([7.0, 0.0, 0.0, 0.0])
     omega, u_act = np.empty(4), np.empty(4)
-    actuate(u_cmd, belief, true, omega, u_act, True)
+    actuate(u_cmd, belief, true, omega, u_act, True, allocation_priority(true))
     assert u_act[0] == pytest.approx(7.0 * 0.45 / 0.5, rel=1e-12)
 
 

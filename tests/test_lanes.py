@@ -304,7 +304,15 @@ def test_model_flags_are_constants_only_where_every_run_shares_them():
     """Flown.exact_of: the per-run model flags (model_flags, the compiled tests of P) become
     the kernel's constants when all runs agree, and stay per-run tests when they do not
     (the same switches either way); the two kinds of kernel are told apart by their key."""
-    from quadtrack.model.flown import EXACT, K_AERO, K_MOTORS, K_WIND_GUST, Flown, model_flags
+    from quadtrack.model.flown import (
+        EXACT,
+        K_AERO,
+        K_MOTORS,
+        K_PRIORITY,
+        K_WIND_GUST,
+        Flown,
+        model_flags,
+    )
     from quadtrack.model.wind import WindGust, WindModel
 
     lag = load_scenario("conditions/motor_lag")
@@ -318,14 +326,20 @@ def test_model_flags_are_constants_only_where_every_run_shares_them():
     mixed = Flown.exact_of([drag.plant_array(), gust.plant_array()])
     assert mixed.exact == () and mixed == Flown.union([drag.plant_array(), gust.plant_array()])
     assert mixed.key != same.key and mixed.motors and mixed.environment
-    assert Flown.exact_of([load_scenario("paper").plant_array()]).exact == (False,) * len(EXACT)
+    # the allocation mode: the vehicle block's, known for any P (the paper's: attitude
+    # priority, the default firmware)
+    paper = load_scenario("paper")
+    assert Flown.exact_of([paper.plant_array()]).exact == (False,) * (len(EXACT) - 1) + (True,)
+    clip = paper.with_(vehicle=paper.vehicle.replace(allocation="clip"))
+    assert not model_flags(clip.plant_array())[K_PRIORITY]
+    assert Flown.exact_of([paper.plant_array(), clip.plant_array()]).exact == ()
 
 
 def test_runs_with_different_environments_on_one_lane_kernel_equal_the_scalar_runs():
     """Runs whose models differ under one set of switches (motors on some; drag, a wind
-    sinusoid and gust, a sinusoidal external force on others): the lane kernel tests those
-    flags per lane (both sides computed, the run's taken), and every run ends as on the
-    scalar kernel, metrics within 1e-12."""
+    sinusoid and gust, a sinusoidal external force, clipping allocation on others): the
+    lane kernel tests those flags per lane (both sides computed, the run's taken), and
+    every run ends as on the scalar kernel, metrics within 1e-12."""
     from quadtrack.model.disturbances import Disturbance, DisturbanceProfile
     from quadtrack.model.wind import WindGust, WindModel, WindSinusoid
 
@@ -337,6 +351,9 @@ def test_runs_with_different_environments_on_one_lane_kernel_equal_the_scalar_ru
         gust=WindGust((0.0, 0.0, 0.5), start=4.0, rise_time=0.8))), 3, 12)
     runs += _jitter(circle.with_(disturbance=Disturbance(force=DisturbanceProfile(
         amplitude=(0.3, 0.0, 0.0), frequency=2.0))), 3, 13)
+    # and the circle's saturating rotors allocated by clipping beside the others'
+    # attitude priority (the allocation mode tested per lane too)
+    runs += _jitter(circle.with_(vehicle=circle.vehicle.replace(allocation="clip")), 2, 14)
     lane, scal = run_batch(runs, engine="lanes"), run_batch(runs, engine="scalar")
     assert np.array_equal(lane.reason, scal.reason)
     assert np.array_equal(lane.t_end, scal.t_end)

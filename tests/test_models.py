@@ -14,7 +14,7 @@ import quadtrack as qt
 from quadtrack.closedloop import MEASURE_GIVEN, MODE_FRESH, loop_call
 from quadtrack.engines import _arrays, compiled_reference
 from quadtrack.layout import IDRY, IMOT, NNZ, P_SENS, P_WIND, V_WMAX, V_WMIN
-from quadtrack.model.actuator import allocate_speeds_signed
+from quadtrack.model.actuator import allocate_speeds_signed, allocation_priority
 from quadtrack.model.aerodynamics import AeroParams
 from quadtrack.model.disturbances import Disturbance, DisturbanceProfile
 from quadtrack.model.flown import Flown
@@ -50,7 +50,7 @@ def test_motor_states_follow_the_first_order_lag_of_the_allocated_command():
     assert res.x.shape[1] == IMOT + 4
     np.testing.assert_array_equal(res.omega, res.x[:, IMOT:IMOT + 4])
     _, P, C, _ = _arrays(sc)
-    raw = np.array([allocate_speeds_signed(u, C, P) for u in res.wrench_cmd])
+    raw = np.array([allocate_speeds_signed(u, C, allocation_priority(P)) for u in res.wrench_cmd])
     cmd = np.clip(raw, P[V_WMIN], P[V_WMAX])
     dw = (res.omega[2:] - res.omega[:-2]) / (res.t[2:] - res.t[:-2])[:, None]
     rhs = (cmd[1:-1] - res.omega[1:-1]) / tau

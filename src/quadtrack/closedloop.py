@@ -77,12 +77,14 @@ from .model.flown import (
     K_DRYDEN,
     K_ENV,
     K_MOTORS,
+    K_PRIORITY,
     K_WIND,
     K_WIND_GUST,
     K_WIND_SINE,
     Flown,
     FlownType,
     has_aero,
+    has_attitude_priority,
     has_disturbance,
     has_dryden,
     has_environment,
@@ -90,7 +92,7 @@ from .model.flown import (
     has_wind,
     known,
 )
-from .model.motors import motor_command, motor_derivative
+from .model.motors import MOT_RATE, motor_command, motor_derivative_rate
 from .model.rotations import (
     attitude_trig,
     attitude_trig_shifted,
@@ -241,14 +243,16 @@ def _actuator_chain(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
     env = flown.flown.environment  # aerodynamics read the rotor speeds at every stage
     if flown.flown.motors:  # compiled with motors; P says whether this run has them
         def impl(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
+            priority = known(flown, K_PRIORITY, has_attitude_priority(P))
             if known(flown, K_MOTORS, has_motors(P)):
-                motor_side(x, P, C, nz, u_cmd, omega, u_act, dx)
+                motor_side(x, P, C, nz, u_cmd, omega, u_act, dx, priority)
             elif fresh:
-                actuate(u_cmd, C, P, omega, u_act, report or env)
+                actuate(u_cmd, C, P, omega, u_act, report or env, priority)
     else:
         def impl(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
             if fresh:  # C starts with the belief vehicle block
-                actuate(u_cmd, C, P, omega, u_act, report or env)
+                actuate(u_cmd, C, P, omega, u_act, report or env,
+                        known(flown, K_PRIORITY, has_attitude_priority(P)))
     return impl
 
 
@@ -292,16 +296,18 @@ def _sensor_read(flown, x, nz, xm):
 
 
 @kernel(inline=True)  # called, its eight arrays cost 4 % of a run with models
-def motor_side(x, P, C, nz, u_cmd, omega, u_act, dx) -> None:
-    """Motor lags: the flight computer's allocation gives commanded speeds; each motor
-    follows its (noisy, clipped to the true limits) command with time constant τ_m; the
-    rotors produce the wrench of the motor *states* with the true coefficients."""
-    c0, c1, c2, c3 = allocate_speeds_signed(u_cmd, C, P)
+def motor_side(x, P, C, nz, u_cmd, omega, u_act, dx, priority) -> None:
+    """Motor lags: the flight computer's allocation gives commanded speeds (desaturated if
+    ``priority``); each motor follows its (noisy, clipped to the true limits) command with
+    time constant τ_m; the rotors produce the wrench of the motor *states* with the true
+    coefficients."""
+    c0, c1, c2, c3 = allocate_speeds_signed(u_cmd, C, priority)
     wmin, wmax = rotor_speed_limits(P)
     cmd = motor_command((c0, c1, c2, c3), (nz[NZ_MOT], nz[NZ_MOT + 1], nz[NZ_MOT + 2],
                                             nz[NZ_MOT + 3]), P[P_MOT + 2], wmin, wmax)
     w = (x[IMOT], x[IMOT + 1], x[IMOT + 2], x[IMOT + 3])
-    dx[IMOT], dx[IMOT + 1], dx[IMOT + 2], dx[IMOT + 3] = motor_derivative(w, cmd, P[P_MOT + 1])
+    dx[IMOT], dx[IMOT + 1], dx[IMOT + 2], dx[IMOT + 3] = motor_derivative_rate(
+        w, cmd, P[P_MOT + 1 + MOT_RATE])
     omega[0], omega[1], omega[2], omega[3] = w
     u_act[0], u_act[1], u_act[2], u_act[3] = wrench_from_squared_speeds_scalar(
         math.copysign(w[0] * w[0], w[0]), math.copysign(w[1] * w[1], w[1]),

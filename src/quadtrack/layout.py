@@ -30,11 +30,14 @@ for the controller's belief of it::
     14 allocation mode (0 clip, 1 attitude priority; the true vehicle's)
     15-16 the signed squared-speed range [s_lo, s_hi] of ω|ω| [rad²/s²] (from 8-10, packed
           once so the mixer's feasibility test is two comparisons per rotor)
+    17 1/m   18-20 1/Jxx, 1/Jyy, 1/Jzz   21 1/(4k_T)   22 1/(2ℓk_T)   23 1/(4k_Q)
+          (reciprocals of 0-7, packed once: each was a division at every evaluation, and a
+          division of 8 lanes is the slowest instruction of the lane engine's stage)
 
 True-plant parameter array ``P`` (what :meth:`quadtrack.Scenario.plant_array` packs): the
 vehicle block above, then one block per model, each starting with an on flag (1.0/0.0)::
 
-    P_MOT   motors (quadtrack.model.motors: τ_m, σ_ω)
+    P_MOT   motors (quadtrack.model.motors: τ_m, σ_ω, 1/τ_m)
     P_AERO  aerodynamics (quadtrack.model.aerodynamics.AeroParams)
     P_WIND  wind (quadtrack.model.wind.WindModel; its Dryden block has its own flag)
     P_DIST  time-varying force and torque (quadtrack.model.disturbances.Disturbance)
@@ -88,10 +91,13 @@ V_WMIN, V_WMAX, V_REVERSIBLE = 8, 9, 10
 V_FEXT = 11  # 11, 12, 13
 V_ALLOC = 14
 V_S_LO, V_S_HI = 15, 16
-NVEH = 17
+V_IM = 17  # 1/m
+V_IJXX, V_IJYY, V_IJZZ = 18, 19, 20  # 1/Jxx, 1/Jyy, 1/Jzz
+V_IKT4, V_IKL2, V_IKQ4 = 21, 22, 23  # 1/(4 k_T), 1/(2 ℓ k_T), 1/(4 k_Q)
+NVEH = 24
 
 # --- true-plant parameter blocks after the vehicle block ----------------------
-NMOT_BLOCK = 1 + 2  # flag + motors.NMOT
+NMOT_BLOCK = 1 + 3  # flag + motors.NMOT
 NAERO_BLOCK = 1 + 8  # flag + aerodynamics.NAERO
 NWIND_BLOCK = 1 + 32  # flag + wind.NWIND
 NDIST_BLOCK = 1 + 24  # flag + disturbances.NDIST

@@ -152,13 +152,15 @@ def sincos_lanes(x: float) -> tuple[float, float]:
 @kernel(inline=True)
 def exp_neg_lanes(y: float) -> float:
     """e^(−y) for 0 ≤ y ≤ 2·TANH_ONE, without branches: y = k ln 2 − r, |r| ≤ ln2/2,
-    e^(−y) = e^r 2^(−k) (the scale exact: one over an integer power of two)."""
+    e^(−y) = e^r 2^(−k): the scale exact, a product with 2^(−k) built from its exponent
+    bits (the same value as a division by 2^k, without the division: the slowest
+    instruction of a lane loop)."""
     k = math.floor(y * INV_LN2 + 0.5)
     r = (k * LN2_HI - y) + k * LN2_LO
     p = 0.0
     for c in EXP_C:
         p = p * r + c
-    return p / float(1 << int(k))
+    return p * bits_float((1023 - int(k)) << 52)
 
 
 @kernel(inline=True)

@@ -51,12 +51,20 @@ def signed_speed(a: float) -> float:
     return math.copysign(math.sqrt(abs(a)), a)
 
 
+@kernel
+def allocation_priority(veh_true) -> bool:
+    """The true vehicle's firmware allocates with attitude priority (V_ALLOC)."""
+    return veh_true[V_ALLOC] == ALLOC_ATTITUDE_PRIORITY
+
+
 @kernel(inline=True)
-def allocate_speeds(u_cmd, veh_belief, veh_true):
+def allocate_speeds(u_cmd, veh_belief, priority: bool):
     """The flight computer's squared rotor speeds (ω1², …, ω4²) for a wrench command: the
     exact inverse mixer with the belief's coefficients, desaturated within the belief's
-    limits in "attitude_priority" mode (the mode is the true vehicle's firmware)."""
-    if veh_true[V_ALLOC] == ALLOC_ATTITUDE_PRIORITY:  # within the belief's squared limits
+    limits if ``priority`` (the true vehicle's firmware in "attitude_priority" mode:
+    :func:`allocation_priority`; the engines pass it as a compile-time constant where
+    every run of a batch shares it, :func:`~quadtrack.model.flown.known`)."""
+    if priority:  # within the belief's squared limits
         s, _ = allocate_attitude_priority(u_cmd[0], u_cmd[1], u_cmd[2], u_cmd[3], veh_belief,
                                           veh_belief[V_S_LO], veh_belief[V_S_HI])
         return s
@@ -66,22 +74,22 @@ def allocate_speeds(u_cmd, veh_belief, veh_true):
 
 
 @kernel(inline=True)
-def allocate_speeds_signed(u_cmd, veh_belief, veh_true):
+def allocate_speeds_signed(u_cmd, veh_belief, priority: bool):
     """Commanded rotor speeds sign(ω²)·√|ω²| [rad/s] of :func:`allocate_speeds` (motor
     commands)."""
-    s0, s1, s2, s3 = allocate_speeds(u_cmd, veh_belief, veh_true)
+    s0, s1, s2, s3 = allocate_speeds(u_cmd, veh_belief, priority)
     return signed_speed(s0), signed_speed(s1), signed_speed(s2), signed_speed(s3)
 
 
 @kernel(inline=True)
-def actuate(u_cmd, veh_belief, veh_true, omega_out, u_out, report) -> None:
+def actuate(u_cmd, veh_belief, veh_true, omega_out, u_out, report, priority) -> None:
     """Commanded wrench → allocation (belief) → rotor speeds (true limits) → the wrench
     the rotors really produce (module docstring). ``omega_out`` reports sign(ω²)·√|ω²|
     (for reversible rotors negative speeds), written only if ``report``: an RK4 stage whose
     speeds nobody reads skips the four square roots (6 % of the ideal run). Allocation-free:
-    it runs at every RK4 stage.
+    it runs at every RK4 stage. ``priority``: :func:`allocation_priority` of ``veh_true``.
     """
-    c0, c1, c2, c3 = allocate_speeds(u_cmd, veh_belief, veh_true)
+    c0, c1, c2, c3 = allocate_speeds(u_cmd, veh_belief, priority)
     rev = veh_true[V_REVERSIBLE] > 0.5
     wmin, wmax = veh_true[V_WMIN], veh_true[V_WMAX]
     a0 = applied_square(c0, rev, wmin, wmax)

@@ -19,10 +19,10 @@ union of several runs' switches (:meth:`Flown.union`) flies each of them exactly
 
 The lane engine goes one step further (:meth:`Flown.exact_of`): where every run of a batch
 has the same per-run flags (:data:`EXACT`: motors, environment, wind, Dryden, aerodynamics,
-disturbances, the wind's sinusoid and gust), their values are compile-time constants too
-(:func:`known`). A per-run branch in a loop vectorised across runs computes both sides for
-every lane; with the flags known, the side no run takes is not computed (an every-model
-batch: 1.26× the runs/s, benchmarks/README.md).
+disturbances, the wind's sinusoid and gust, the attitude-priority allocation), their values
+are compile-time constants too (:func:`known`). A per-run branch in a loop vectorised
+across runs computes both sides for every lane; with the flags known, the side no run takes
+is not computed (an every-model batch: 1.26× the runs/s, benchmarks/README.md).
 """
 
 from __future__ import annotations
@@ -35,7 +35,8 @@ from numba.core.errors import TypingError
 from numba.extending import NativeValue, models, register_model, typeof_impl, unbox
 
 from ..jit import compiled_overload, kernel
-from ..layout import P_AERO, P_DIST, P_MOT, P_SENS, P_STEPS, P_WIND
+from ..layout import P_AERO, P_DIST, P_MOT, P_SENS, P_STEPS, P_WIND, V_ALLOC
+from .allocation import ALLOC_ATTITUDE_PRIORITY
 from .wind import D_ON, NWIND, gust_on, sine_on
 
 #: The switches, in the order of the type's key.
@@ -93,6 +94,13 @@ def has_motor_noise(P) -> bool:
 
 
 @kernel
+def has_attitude_priority(P) -> bool:
+    """The vehicle's firmware allocates with attitude priority (desaturation), not by
+    clipping (:mod:`quadtrack.model.allocation`)."""
+    return P[V_ALLOC] == ALLOC_ATTITUDE_PRIORITY
+
+
+@kernel
 def noise_sources(P) -> bool:
     """True if the run has any random input (turbulence, sensor errors, motor noise)."""
     if P.shape[0] <= P_STEPS:
@@ -103,21 +111,23 @@ def noise_sources(P) -> bool:
 #: The per-run flags :meth:`Flown.exact_of` can make compile-time, in the order of
 #: :func:`model_flags` (indices K_…, the ``k`` of :func:`known`).
 EXACT = ("motors", "environment", "wind", "dryden", "aero", "disturbance", "wind_sine",
-         "wind_gust")
-K_MOTORS, K_ENV, K_WIND, K_DRYDEN, K_AERO, K_DIST, K_WIND_SINE, K_WIND_GUST = range(len(EXACT))
+         "wind_gust", "attitude_priority")
+(K_MOTORS, K_ENV, K_WIND, K_DRYDEN, K_AERO, K_DIST, K_WIND_SINE, K_WIND_GUST,
+ K_PRIORITY) = range(len(EXACT))
 
 
 def model_flags(P) -> tuple[bool, ...]:
     """The :data:`EXACT` flags of one run's true-plant array P (the compiled tests above,
     called from Python)."""
     P = np.ascontiguousarray(P, dtype=float)
+    priority = bool(has_attitude_priority(P))  # the vehicle block's: every P has it
     if P.shape[0] <= P_STEPS:
-        return (False,) * len(EXACT)
+        return (False,) * (len(EXACT) - 1) + (priority,)
     wind = bool(has_wind(P))
     wp = P[P_WIND + 1:P_WIND + 1 + NWIND]
     return (bool(has_motors(P)), bool(has_environment(P)), wind, bool(has_dryden(P)),
             bool(has_aero(P)), bool(has_disturbance(P)), wind and bool(sine_on(wp)),
-            wind and bool(gust_on(wp)))
+            wind and bool(gust_on(wp)), priority)
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ Motor parameter block (length :data:`NMOT`, :meth:`MotorModel.to_array`)::
 
     0 τ_m, motor time constant [s]
     1 σ_ω, standard deviation of the additive command noise [rad/s]
+    2 1/τ_m [1/s] (packed once: the engines multiply by it instead of dividing by τ_m)
 
 Kernels take and return 4-tuples (rotors 1..4 in the order of
 :mod:`quadtrack.model.rotors`) and allocate nothing.
@@ -33,7 +34,8 @@ from ..validation import require_nonnegative, require_positive
 
 MOT_TAU = 0  #: τ_m [s]
 MOT_NOISE = 1  #: σ_ω [rad/s]
-NMOT = 2
+MOT_RATE = 2  #: 1/τ_m [1/s]
+NMOT = 3
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,7 @@ class MotorModel:
         a = np.zeros(NMOT)
         a[MOT_TAU] = self.time_constant
         a[MOT_NOISE] = self.noise_std
+        a[MOT_RATE] = 1.0 / self.time_constant
         return a
 
     @classmethod
@@ -91,9 +94,15 @@ def motor_derivative(w, cmd, tau: float):
 
     ``w``, ``cmd``: 4-tuples [rad/s] (``cmd`` already clipped, see :func:`motor_command`);
     ``tau``: τ_m [s]."""
-    k = 1.0 / tau
-    return ((cmd[0] - w[0]) * k, (cmd[1] - w[1]) * k, (cmd[2] - w[2]) * k,
-            (cmd[3] - w[3]) * k)
+    return motor_derivative_rate(w, cmd, 1.0 / tau)
+
+
+@kernel
+def motor_derivative_rate(w, cmd, rate: float):
+    """:func:`motor_derivative` with the rate 1/τ_m [1/s] given (the packed block's
+    :data:`MOT_RATE`: no division at every evaluation)."""
+    return ((cmd[0] - w[0]) * rate, (cmd[1] - w[1]) * rate, (cmd[2] - w[2]) * rate,
+            (cmd[3] - w[3]) * rate)
 
 
 @kernel
@@ -101,4 +110,4 @@ def motor_derivative_p(w, cmd, xi, mot, wmin: float, wmax: float):
     """:func:`motor_derivative` of the clipped, noisy command, τ_m and σ_ω read from the
     motor block ``mot`` (:meth:`MotorModel.to_array`); speed range [ω_min, ω_max] [rad/s]."""
     c = motor_command(cmd, xi, mot[MOT_NOISE], wmin, wmax)
-    return motor_derivative(w, c, mot[MOT_TAU])
+    return motor_derivative_rate(w, c, mot[MOT_RATE])

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..jit import kernel
-from ..layout import V_ARM, V_KQ, V_KT
+from ..layout import V_ARM, V_IKL2, V_IKQ4, V_IKT4, V_KQ, V_KT
 
 #: Rotor positions in the body frame [unit arm], one row per rotor (1..4).
 ROTOR_DIRECTIONS = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]])
@@ -57,9 +57,8 @@ def wrench_from_squared_speeds_scalar(w0: float, w1: float, w2: float, w3: float
 @kernel
 def squared_speeds_from_wrench_scalar(u0: float, u1: float, u2: float, u3: float, veh):
     """Exact inverse of :func:`wrench_from_squared_speeds_scalar` (may give ω² < 0)."""
-    kt, kq, arm = veh[V_KT], veh[V_KQ], veh[V_ARM]
-    # reciprocals of parameters only: off the critical path of the closed loop
-    ikt, ikl, ikq = 1.0 / (4.0 * kt), 1.0 / (2.0 * arm * kt), 1.0 / (4.0 * kq)
+    # the reciprocals 1/(4k_T), 1/(2ℓk_T), 1/(4k_Q), packed with the block
+    ikt, ikl, ikq = veh[V_IKT4], veh[V_IKL2], veh[V_IKQ4]
     a = u0 * ikt
     b = u1 * ikl
     c = u2 * ikl

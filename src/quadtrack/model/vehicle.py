@@ -34,6 +34,13 @@ from ..layout import (
     V_ARM,
     V_FEXT,
     V_G,
+    V_IJXX,
+    V_IJYY,
+    V_IJZZ,
+    V_IKL2,
+    V_IKQ4,
+    V_IKT4,
+    V_IM,
     V_JXX,
     V_JYY,
     V_JZZ,
@@ -158,11 +165,24 @@ class VehicleParams:
         lo, hi = _speed_limits(a)
         a[V_S_LO], a[V_S_HI] = lo * abs(lo), hi * abs(hi)
         a[V_FEXT:V_FEXT + 3] = self.external_force
+        pack_reciprocals(a)
         return a
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in fields(cls))
+
+
+def pack_reciprocals(a: np.ndarray) -> np.ndarray:
+    """Fill the reciprocals of vehicle block ``a`` (1/m, 1/J, the inverse mixer's
+    1/(4k_T), 1/(2ℓk_T), 1/(4k_Q); :mod:`quadtrack.layout`) from its parameters, in place.
+    The same IEEE divisions the compiled code did at every evaluation, done once: results
+    unchanged to the last bit."""
+    a[V_IM] = 1.0 / a[V_M]
+    a[V_IJXX], a[V_IJYY], a[V_IJZZ] = 1.0 / a[V_JXX], 1.0 / a[V_JYY], 1.0 / a[V_JZZ]
+    kt, kq, arm = a[V_KT], a[V_KQ], a[V_ARM]
+    a[V_IKT4], a[V_IKL2], a[V_IKQ4] = 1.0 / (4.0 * kt), 1.0 / (2.0 * arm * kt), 1.0 / (4.0 * kq)
+    return a
 
 
 _speed_limits = rotor_speed_limits.py_func  # the same source, in Python (no compilation)
@@ -180,14 +200,15 @@ def thrust_acceleration(model: int, phi: float, theta: float, psi: float, thrust
 
     ``model`` 0: eq (9), R·[0,0,−T_T]/m; 1: rigid body, Rᵀ·[0,0,−T_T]/m (eq 6-7).
     """
-    return thrust_acceleration_t(model, attitude_trig(phi, theta, psi), thrust, mass)
+    return thrust_acceleration_t(model, attitude_trig(phi, theta, psi), thrust, 1.0 / mass)
 
 
 @kernel
-def thrust_acceleration_t(model: int, tr, thrust: float, mass: float):
-    """:func:`thrust_acceleration` from the attitude trig tuple (sφ, cφ, sθ, cθ, sψ, cψ)."""
+def thrust_acceleration_t(model: int, tr, thrust: float, inv_mass: float):
+    """:func:`thrust_acceleration` from the attitude trig tuple (sφ, cφ, sθ, cθ, sψ, cψ)
+    and 1/m [1/kg] (the vehicle block's V_IM)."""
     sf, cf, st, ct, sp, cp = tr
-    a = thrust * (1.0 / mass)
+    a = thrust * inv_mass
     if model == PLANT_EQ9:
         return (a * st, -a * ct * sf, -a * ct * cf)
     return (-a * (cp * st * cf + sp * sf), -a * (sp * st * cf - cp * sf), -a * ct * cf)
@@ -197,12 +218,11 @@ def thrust_acceleration_t(model: int, tr, thrust: float, mass: float):
 def rigid_body_rotation(p: float, q: float, r: float, L: float, M: float, N: float, veh):
     """Ω̇ from J Ω̇ + Ω × JΩ = M_b (eq 2), J = diag(Jxx, Jyy, Jzz)."""
     jx, jy, jz = veh[V_JXX], veh[V_JYY], veh[V_JZZ]
-    # multiply by 1/J: the reciprocals depend on parameters only, so they are computed
-    # off the critical path (a division at the end of the chain is not)
+    # multiply by 1/J, packed with the block (a division at every evaluation was not free)
     return (
-        (L - (jz - jy) * q * r) * (1.0 / jx),
-        (M - (jx - jz) * p * r) * (1.0 / jy),
-        (N - (jy - jx) * p * q) * (1.0 / jz),
+        (L - (jz - jy) * q * r) * veh[V_IJXX],
+        (M - (jx - jz) * p * r) * veh[V_IJYY],
+        (N - (jy - jx) * p * q) * veh[V_IJZZ],
     )
 
 
@@ -226,12 +246,11 @@ def plant_derivative_t(model: int, x, tr, wrench, veh, fe, mb, dx) -> None:
     moment [N m] (3-tuples: aerodynamics, disturbances) on top of the rotors' wrench and the
     vehicle's constant external force."""
     p, q, r = x[IP], x[IQ], x[IR]
-    m = veh[V_M]
-    ax, ay, az = thrust_acceleration_t(model, tr, wrench[0], m)
+    im = veh[V_IM]
+    ax, ay, az = thrust_acceleration_t(model, tr, wrench[0], im)
     dx[0] = x[IVX]
     dx[1] = x[IVY]
     dx[2] = x[IVZ]
-    im = 1.0 / m
     dx[3] = ax + (veh[V_FEXT] + fe[0]) * im
     dx[4] = ay + (veh[V_FEXT + 1] + fe[1]) * im
     dx[5] = az + veh[V_G] + (veh[V_FEXT + 2] + fe[2]) * im
