@@ -22,7 +22,7 @@ from quadtrack.controllers import CascadedPIDController, GeometricController
 from quadtrack.controllers.paper import ROBUST_POLES
 from quadtrack.engines import run_batch
 from quadtrack.engines.batch import METRIC_COLUMNS
-from quadtrack.engines.lane_jit import LANES
+from quadtrack.engines.lane_jit import LANES, LANES_MODELS
 from quadtrack.engines.lanes import lane_eligible
 from quadtrack.simulation import InitialState
 from quadtrack.validation import ConfigError
@@ -34,27 +34,33 @@ EVENTS = ("settling_time", "rotor_saturation_time")
 G_TEST = 3
 
 
-def test_stores_into_a_lane_column_are_kept():
+@pytest.mark.parametrize("L", [LANES, LANES_MODELS])
+def test_stores_into_a_lane_column_are_kept(L):
     """A numba-inlined store into a lane column at a computed constant index, the column
     variable's last use: numba's dead-code elimination dropped it (no write at all) until
-    lane_jit closed the alias analysis over the arguments' aliases."""
+    lane_jit closed the alias analysis over the arguments' aliases. With either lane count
+    (the column's stride is its type's), and through a slice of the column."""
     from numba import njit
 
-    from quadtrack.engines.lane_jit import lane_column
+    from quadtrack.engines.lane_jit import Lanes, lane_column, lane_count
 
     @njit(inline="always")
     def store(col):
         col[G_TEST + 1] = 2.0
+        tail = col[3:8]
+        tail[0] = 3.0
 
     @njit(_nrt=False)
-    def run(buf):
-        for lane in range(LANES):
-            store(lane_column(buf, lane))
+    def run(buf, lanes):
+        for lane in range(lane_count(lanes)):
+            store(lane_column(buf, lane, lanes))
 
-    buf = np.zeros(8 * LANES)
-    run(buf)
-    np.testing.assert_array_equal(buf.reshape(8, LANES)[G_TEST + 1], 2.0)
-    assert np.count_nonzero(buf) == LANES
+    buf = np.zeros(8 * L)
+    run(buf, Lanes(L))
+    rows = buf.reshape(8, L)
+    np.testing.assert_array_equal(rows[G_TEST + 1], 2.0)
+    np.testing.assert_array_equal(rows[3], 3.0)
+    assert np.count_nonzero(buf) == 2 * L
 
 
 def test_lane_options_are_compile_time_constants():
@@ -262,6 +268,7 @@ def test_lane_noise_draws_the_samples_of_refresh_noise():
     import dataclasses
 
     from quadtrack.engines import batch
+    from quadtrack.engines.lane_jit import Lanes
     from quadtrack.engines.lanes import _flat, lane_noise
     from quadtrack.layout import NNZ, NZ_MOT, NZ_WORK
     from quadtrack.model.flown import Flown, noise_sources
@@ -290,7 +297,7 @@ def test_lane_noise_draws_the_samples_of_refresh_noise():
     NZ, TZ, F = np.zeros(NNZ * LANES), np.zeros(NNZ * LANES), np.zeros(5 * LANES)
     nz = np.zeros((len(runs), NNZ))
     for i in range(12):
-        lane_noise(i, Pl, NZ, TZ, F, noisy, active, Flown.union(P))
+        lane_noise(i, Pl, NZ, TZ, F, noisy, active, Flown.union(P), Lanes(LANES))
         for r in range(len(runs)):
             if noisy[r]:
                 refresh_noise(i, i == 0, P[r], nz[r])

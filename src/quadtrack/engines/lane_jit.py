@@ -14,7 +14,8 @@ without writing any equation again:
   :func:`~quadtrack.mathfn.tanh_lanes` (≤ 3 ulp) and :func:`~quadtrack.mathfn.sincos` becomes
   :func:`~quadtrack.mathfn.sincos_lanes` (equal for |x| < 1e5).
 * :class:`LaneColumnType`: run l's view of a flat struct-of-arrays buffer, element j of lane l
-  at ``(off + j)·L + l`` with L = :data:`LANES` a compile-time constant. It supports what the
+  at ``(off + j)·L + l`` with L a compile-time constant (:class:`Lanes`, carried by the
+  column's type: a kernel is compiled for one lane count, :func:`lanes_for`). It supports what the
   model and the laws do with their arrays: ``a[j]``, ``a[j] = v``, ``a[i:k]`` (again a
   column), ``a.shape`` and ``len(a)``. With it every lane's rows are provably disjoint.
 * :func:`lane_kernel`: ``njit`` with numba's internal ``noalias`` flag (array arguments do not
@@ -48,10 +49,22 @@ from numba.extending import (
 from .. import mathfn
 from ..jit import FASTMATH, OVERLOADS
 
-#: Lanes per group: runs advancing in lockstep (8 AVX-512 or 2 × 4 AVX2 doubles per
-#: instruction, unrolled; 16 lanes ran the every-model batch at 0.987× the runs/s,
-#: benchmarks/README.md, "Tried and not adopted").
+#: Lanes per group of a kernel without optional models: runs advancing in lockstep (8
+#: AVX-512 or 2 × 4 AVX2 doubles per instruction, unrolled four times).
 LANES = 32
+#: Lanes per group of a kernel that flies optional models (motors, environment, sensors,
+#: noise): its group's working set (up to 33 state rows in eight buffers, P's model blocks,
+#: the noise samples) fits the 32 KB L1 at 8 lanes and not at 32; measured in
+#: benchmarks/README.md ("The lane count per kernel").
+LANES_MODELS = 8
+
+
+def lanes_for(flown) -> int:
+    """The lane count of the kernels that fly ``flown`` (:class:`~quadtrack.model.flown.Flown`):
+    :data:`LANES_MODELS` with any optional model, else :data:`LANES`."""
+    models = flown is not None and (flown.motors or flown.environment or flown.sensors
+                                    or flown.noise)
+    return LANES_MODELS if models else LANES
 
 _OPTS = {"fastmath": set(FASTMATH), "error_model": "numpy"}
 
@@ -111,6 +124,38 @@ class LaneRowsType(_ConstantType):
 _register_constant(LaneRows, LaneRowsType, "n")
 
 
+class Lanes:
+    """A kernel's lane count L as a compile-time constant (its numba type carries it): the
+    stride of every flat struct-of-arrays buffer (:func:`lane_column`) and the trip count
+    of the loops over the lanes (:func:`lane_count`)."""
+
+    def __init__(self, n: int) -> None:
+        self.n = int(n)
+
+
+class LanesType(_ConstantType):
+    """:class:`Lanes` in compiled code: ``value`` the lane count."""
+
+
+_register_constant(Lanes, LanesType, "n")
+
+
+def lane_count(lanes):  # pragma: no cover - compiled only
+    """The int L of a :class:`Lanes` (a constant of the compiled code)."""
+    raise NotImplementedError("compiled code only")
+
+
+@overload(lane_count, inline="always")
+def _lane_count(lanes):
+    if isinstance(lanes, LanesType):
+        n = lanes.value
+
+        def impl(lanes):
+            return n
+        return impl
+    return None
+
+
 class LaneOptions:
     """A lane group's option array (the law's ``O``, int64) as a compile-time constant: its
     numba type carries the values, so in the lane kernels ``O[k]`` is a constant and LLVM
@@ -161,11 +206,13 @@ def _options_len(o):
 
 class LaneColumnType(nbtypes.Type):
     """numba type of (array, lane, offset, stop): element j is ``arr[(off + j)·L + lane]``
-    for 0 <= j < stop − off (the index is not checked, negative indices are not supported)."""
+    for 0 <= j < stop − off (the index is not checked, negative indices are not supported);
+    the lane count L is the type's (``lanes``)."""
 
-    def __init__(self, arr: nbtypes.Array) -> None:
+    def __init__(self, arr: nbtypes.Array, lanes: int) -> None:
         self.arr = arr
-        super().__init__(name=f"LaneColumn({arr})")
+        self.lanes = int(lanes)
+        super().__init__(name=f"LaneColumn({arr}, {self.lanes})")
 
 
 @register_model(LaneColumnType)
@@ -176,16 +223,33 @@ class _LaneColumnModel(models.StructModel):
 
 
 @intrinsic
-def _make_column(typingctx, arr, col, off, stop):
-    if not (isinstance(arr, nbtypes.Array) and arr.ndim == 1):
+def _make_column(typingctx, arr, col, off, stop, lanes):
+    if not (isinstance(arr, nbtypes.Array) and arr.ndim == 1
+            and isinstance(lanes, LanesType)):
         return None
-    sig = LaneColumnType(arr)(arr, col, off, stop)
+    sig = LaneColumnType(arr, lanes.value)(arr, col, off, stop, lanes)
 
     def codegen(context, builder, signature, args):
         st = cgutils.create_struct_proxy(signature.return_type)(context, builder)
         st.arr = args[0]
         for name, k in (("col", 1), ("off", 2), ("stop", 3)):
             setattr(st, name, context.cast(builder, args[k], signature.args[k], nbtypes.intp))
+        return st._getvalue()
+    return sig, codegen
+
+
+@intrinsic
+def _sub_column(typingctx, lc, off, stop):
+    """The column ``lc`` with another offset and stop (a slice of it: the same type)."""
+    if not isinstance(lc, LaneColumnType):
+        return None
+    sig = lc(lc, off, stop)
+
+    def codegen(context, builder, signature, args):
+        st = cgutils.create_struct_proxy(signature.return_type)(context, builder,
+                                                               value=args[0])
+        st.off = context.cast(builder, args[1], signature.args[1], nbtypes.intp)
+        st.stop = context.cast(builder, args[2], signature.args[2], nbtypes.intp)
         return st._getvalue()
     return sig, codegen
 
@@ -207,22 +271,26 @@ def _field(name: str):
 _arr, _col, _off, _stop = _field("arr"), _field("col"), _field("off"), _field("stop")
 
 
-def lane_column(arr, col, rows=None):  # pragma: no cover - compiled only
-    """Lane ``col``'s column of the flat struct-of-arrays buffer ``arr`` (length n·L);
-    ``rows`` a :class:`LaneRows` to make n a compile-time constant."""
+def lane_column(arr, col, lanes, rows=None):  # pragma: no cover - compiled only
+    """Lane ``col``'s column of the flat struct-of-arrays buffer ``arr`` (length n·L, L the
+    :class:`Lanes` ``lanes``); ``rows`` a :class:`LaneRows` to make n a compile-time
+    constant."""
     raise NotImplementedError("compiled code only")
 
 
 @overload(lane_column, inline="always")
-def _lane_column(arr, col, rows=None):
+def _lane_column(arr, col, lanes, rows=None):
+    if not isinstance(lanes, LanesType):
+        return None
+    L = lanes.value
     if isinstance(rows, LaneRowsType):
         n = rows.value
 
-        def impl(arr, col, rows=None):
-            return _make_column(arr, col, 0, n)
+        def impl(arr, col, lanes, rows=None):
+            return _make_column(arr, col, 0, n, lanes)
     else:
-        def impl(arr, col, rows=None):
-            return _make_column(arr, col, 0, arr.shape[0] // LANES)
+        def impl(arr, col, lanes, rows=None):
+            return _make_column(arr, col, 0, arr.shape[0] // L, lanes)
     return impl
 
 
@@ -232,7 +300,7 @@ def _column_alias(lhs, args, alias_map, arg_aliases) -> None:
     ir_utils._add_alias(lhs, args[0].name, alias_map, arg_aliases)
 
 
-for _fn in ("lane_column", "_make_column"):
+for _fn in ("lane_column", "_make_column", "_sub_column"):
     ir_utils.alias_func_extensions[(_fn, __name__)] = _column_alias
 
 _find_aliases = ir_utils.find_potential_aliases
@@ -265,11 +333,13 @@ def _getitem(lc, j):
     if isinstance(j, nbtypes.SliceType):
         def impl(lc, j):  # a[i:k] with 0 <= i (numba fills an omitted start with 0)
             off = _off(lc) + j.start
-            return _make_column(_arr(lc), _col(lc), off, min(_off(lc) + j.stop, _stop(lc)))
+            return _sub_column(lc, off, min(_off(lc) + j.stop, _stop(lc)))
         return impl
     if isinstance(j, nbtypes.Integer):
+        L = lc.lanes
+
         def impl(lc, j):
-            return _arr(lc)[(_off(lc) + j) * LANES + _col(lc)]
+            return _arr(lc)[(_off(lc) + j) * L + _col(lc)]
         return impl
     return None
 
@@ -277,8 +347,10 @@ def _getitem(lc, j):
 @overload(operator.setitem)
 def _setitem(lc, j, v):
     if isinstance(lc, LaneColumnType) and isinstance(j, nbtypes.Integer):
+        L = lc.lanes
+
         def impl(lc, j, v):
-            _arr(lc)[(_off(lc) + j) * LANES + _col(lc)] = v
+            _arr(lc)[(_off(lc) + j) * L + _col(lc)] = v
         return impl
     return None
 

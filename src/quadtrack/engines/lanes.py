@@ -1,6 +1,7 @@
 """Lane engine: batches of runs advancing in lockstep, vectorised across runs.
 
-A group of L = :data:`~quadtrack.engines.lane_jit.LANES` runs that fly the same law, options,
+A group of L runs (:func:`~quadtrack.engines.lane_jit.lanes_for`: 32, or 8 for a kernel with
+optional models; a compile-time constant, :class:`~.lane_jit.Lanes`) that fly the same law, options,
 optional models, plant form, reference and time grid (they may differ in initial state,
 true vehicle and belief/gains: P and C are per lane) advances step by step together. Each
 RK4 stage is one loop over the lanes calling the closed loop
@@ -63,17 +64,18 @@ from ..model.noise_inputs import (
 from ..references import reference_eval_call
 from .fixed_step import step_outcome
 from .lane_jit import (
-    LANES,
     LaneOptions,
     LaneRows,
+    Lanes,
     lane_column,
+    lane_count,
     lane_kernel,
     lane_omit,
     lane_overload,
     lane_variant,
+    lanes_for,
 )
 
-L = LANES
 _speed_limits = rotor_speed_limits.py_func  # per lane, in Python (the same source)
 lane_omit(law_held)  # continuous control only: the held evaluation is never called
 _loop_eval = lane_variant(loop_eval)
@@ -105,7 +107,7 @@ def _sensors_flown(flown):
 
 @lane_kernel
 def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows, law,
-               flown) -> None:
+               flown, lanes) -> None:
     """Kd = ẋ(t, Xs) for every lane (one RK4 stage; fills the lanes' command U, rotor speeds
     W and produced wrench A). Flat struct-of-arrays: row j of lane l at j·L + l; ``rows``
     the state's length as a compile-time constant (:class:`~.lane_jit.LaneRows`). As
@@ -118,41 +120,44 @@ def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model
     Xs is then known to the compiler, and XM is not written and read in the loop that
     evaluates the closed loop (either kept that loop from vectorising with the
     environment models on)."""
+    L = lane_count(lanes)
     sensed = sensors_flown(flown)
     if sensed:
         for l in range(L):
-            x, xm = lane_column(Xs, l, rows), lane_column(XM, l, rows)
+            x, xm = lane_column(Xs, l, lanes, rows), lane_column(XM, l, lanes, rows)
             if measured:
-                _sensor_read(flown, x, lane_column(NZ, l), xm)
+                _sensor_read(flown, x, lane_column(NZ, l, lanes), xm)
             else:
                 for j in range(x.shape[0]):
                     xm[j] = x[j]
     for l in range(L):
-        x, xm = lane_column(Xs, l, rows), lane_column(XM, l, rows)
+        x, xm = lane_column(Xs, l, lanes, rows), lane_column(XM, l, lanes, rows)
         _loop_eval(MODE_FRESH, t, x, xm, MEASURE_NOISY if sensed else MEASURE_TRUTH, x, ref,
-                   plant_model, lane_column(Pl, l), lane_column(Cl, l), O, lane_column(NZ, l),
-                   lane_column(U, l), lane_column(W, l), lane_column(A, l),
-                   lane_column(Kd, l, rows), law, flown)
+                   plant_model, lane_column(Pl, l, lanes), lane_column(Cl, l, lanes), O,
+                   lane_column(NZ, l, lanes), lane_column(U, l, lanes),
+                   lane_column(W, l, lanes), lane_column(A, l, lanes),
+                   lane_column(Kd, l, lanes, rows), law, flown)
 
 
-def noise_block(flown, i, Pl, NZ, TZ, F, noisy, active):  # pragma: no cover - compiled only
+def noise_block(flown, i, Pl, NZ, TZ, F, noisy, active, lanes):  # pragma: no cover
     """:func:`_noise_block`'s stub: nothing where ``flown`` flies no random input."""
 
 
 @overload(noise_block, inline="always")
-def _noise_block(flown, i, Pl, NZ, TZ, F, noisy, active):
+def _noise_block(flown, i, Pl, NZ, TZ, F, noisy, active, lanes):
     if not isinstance(flown, FlownType):
         return None
     if not flown.flown.noise:
-        def nothing(flown, i, Pl, NZ, TZ, F, noisy, active):
+        def nothing(flown, i, Pl, NZ, TZ, F, noisy, active, lanes):
             pass
         return nothing
 
-    def impl(flown, i, Pl, NZ, TZ, F, noisy, active):
+    def impl(flown, i, Pl, NZ, TZ, F, noisy, active, lanes):
         # which lanes start a hold interval now, and the sample indices (integer work)
+        L = lane_count(lanes)
         any_w = any_s = any_m = False
         for l in range(L):
-            P = lane_column(Pl, l)
+            P = lane_column(Pl, l, lanes)
             dry, kw, tick, k = _noise_due(i, i == 0, P)
             on = noisy[l] > 0.5 and active[l] > 0.5
             F[l] = 1.0 if on and dry else 0.0
@@ -166,39 +171,42 @@ def _noise_block(flown, i, Pl, NZ, TZ, F, noisy, active):
         # the samples of every lane, drawn branch-free (vectorised), kept where due
         if any_w:
             for l in range(L):
-                _draw_dryden(lane_column(Pl, l), int(F[L + l]), lane_column(TZ, l))
-            _keep(NZ, TZ, F[0:L], NZ_DRY, NZ_DRY + 3)
+                _draw_dryden(lane_column(Pl, l, lanes), int(F[L + l]),
+                             lane_column(TZ, l, lanes))
+            _keep(NZ, TZ, F[0:L], NZ_DRY, NZ_DRY + 3, lanes)
         if any_s:  # pair by pair across the lanes (draw_sensor_pair says why)
             for j in range(NPLANT // 2):
                 for l in range(L):
-                    _draw_sensor_pair(lane_column(Pl, l), int(F[4 * L + l]), j,
-                                      lane_column(TZ, l))
+                    _draw_sensor_pair(lane_column(Pl, l, lanes), int(F[4 * L + l]), j,
+                                      lane_column(TZ, l, lanes))
             for l in range(L):
-                _attitude_error_trig(lane_column(TZ, l))
-            _keep(NZ, TZ, F[2 * L:3 * L], NZ_SENS, NZ_MOT)
+                _attitude_error_trig(lane_column(TZ, l, lanes))
+            _keep(NZ, TZ, F[2 * L:3 * L], NZ_SENS, NZ_MOT, lanes)
         if any_m:
             for l in range(L):
-                _draw_motors(lane_column(Pl, l), int(F[4 * L + l]), lane_column(TZ, l))
-            _keep(NZ, TZ, F[3 * L:4 * L], NZ_MOT, NZ_MOT + 4)
+                _draw_motors(lane_column(Pl, l, lanes), int(F[4 * L + l]),
+                             lane_column(TZ, l, lanes))
+            _keep(NZ, TZ, F[3 * L:4 * L], NZ_MOT, NZ_MOT + 4, lanes)
     return impl
 
 
 @lane_kernel(inline="always")
-def _keep(NZ, TZ, due, j0, j1) -> None:
+def _keep(NZ, TZ, due, j0, j1, lanes) -> None:
     """Rows j0 … j1 − 1 of NZ from TZ in the lanes where ``due``."""
+    L = lane_count(lanes)
     for j in range(j0, j1):
         for l in range(L):
             NZ[j * L + l] = TZ[j * L + l] if due[l] > 0.5 else NZ[j * L + l]
 
 
 @lane_kernel
-def lane_noise(i, Pl, NZ, TZ, F, noisy, active, flown) -> None:
+def lane_noise(i, Pl, NZ, TZ, F, noisy, active, flown, lanes) -> None:
     """The lanes' random inputs whose hold interval starts at step i into NZ, as
     :func:`~quadtrack.model.noise_inputs.refresh_noise` fills a run's: the due flags and
     sample indices lane by lane, then each input's samples for every lane in one loop the
     compiler vectorises (the lane variants' logarithm and cosine are branch-free; a lane
     not due keeps its sample). TZ (NNZ·L) and F (5·L) are scratch."""
-    noise_block(flown, i, Pl, NZ, TZ, F, noisy, active)
+    noise_block(flown, i, Pl, NZ, TZ, F, noisy, active, lanes)
 
 
 @lane_kernel
@@ -214,19 +222,21 @@ def _rk4_sum(X, K0, K1, K2, K3, h, out) -> None:
 
 
 @lane_kernel
-def lane_status(Xn, U, ref, LIMS, st_dom, st_cmd, rows) -> None:
+def lane_status(Xn, U, ref, LIMS, st_dom, st_cmd, rows, lanes) -> None:
     """Every lane's domain check of the step's end state Xn (reference ``ref`` at its time)
     and command check of its command U, as fixed_step.rk4_loop does them for one run
     (vectorised; the per-lane bookkeeping then only reads the codes). LIMS: the lanes'
     limits, flat (5·L)."""
-    for l in range(L):
-        st_dom[l] = _domain_check(lane_column(Xn, l, rows), ref, lane_column(LIMS, l))
-        st_cmd[l] = _command_check(lane_column(U, l))
+    for l in range(lane_count(lanes)):
+        st_dom[l] = _domain_check(lane_column(Xn, l, lanes, rows), ref,
+                                  lane_column(LIMS, l, lanes))
+        st_cmd[l] = _command_check(lane_column(U, l, lanes))
 
 
 @lane_kernel
-def _accept(X, Xn, active) -> None:
+def _accept(X, Xn, active, lanes) -> None:
     """X = Xn in the lanes still running (a stopped run keeps its last state)."""
+    L = lane_count(lanes)
     n = X.shape[0] // L
     for j in range(n):
         for l in range(L):
@@ -236,7 +246,7 @@ def _accept(X, Xn, active) -> None:
 @kernel(_nrt=False)
 def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LIMS, t_final,
               settle_tol, wlo, whi, Wk, SI, acc, S, reason, t_end, active, noisy, measured,
-              rows, law, flown) -> None:
+              rows, law, flown, lanes) -> None:
     """One group's runs from t = 0 to the end (step ``nsteps``) in lockstep.
 
     X (n·L) the lanes' initial states, flat; Pl, Cl, LIMS the lanes' P, C and limits, flat;
@@ -247,8 +257,9 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
     ``active`` (L,): 1 for a lane to run, 0 for a padding lane (its outputs are untouched).
     ``noisy`` (L,): 1 for a lane with random inputs (its samples are drawn when
     rk4_loop draws them, :func:`lane_noise`); ``measured``: the group's controllers read a
-    sensor model.
+    sensor model. ``lanes``: L (:class:`~.lane_jit.Lanes`).
     """
+    L = lane_count(lanes)
     nL = X.shape[0]
     n = nL // L
     sL = nL + _PAD  # buffer starts not 4 KiB apart (loads would wait on unrelated stores)
@@ -275,7 +286,8 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
     for l in range(L):
         any_noisy = any_noisy or (noisy[l] > 0.5 and active[l] > 0.5)
         if active[l] > 0.5:
-            reason[l] = _domain_check(lane_column(X, l, rows), ref, lane_column(LIMS, l))
+            reason[l] = _domain_check(lane_column(X, l, lanes, rows), ref,
+                                      lane_column(LIMS, l, lanes))
             left += 1
     h = dt
     i = 0
@@ -283,23 +295,23 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
         t = i * dt
         t_next = (i + 1) * dt
         if any_noisy:  # the samples whose hold interval starts now
-            lane_noise(i, Pl, NZ, TZ, F, noisy, active, flown)
+            lane_noise(i, Pl, NZ, TZ, F, noisy, active, flown, lanes)
         reference_eval_call(ref_kind, RP, t, ref)
         lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows, law,
-                   flown)
+                   flown, lanes)
         _axpy(X, K0, 0.5 * h, Xs)
         reference_eval_call(ref_kind, RP, t + 0.5 * h, ref_h)
         lane_stage(t + 0.5 * h, Xs, K1, U2, W2, A2, XM, NZ, measured, ref_h, Pl, Cl, O,
-                   plant_model, rows, law, flown)
+                   plant_model, rows, law, flown, lanes)
         _axpy(X, K1, 0.5 * h, Xs)
         lane_stage(t + 0.5 * h, Xs, K2, U2, W2, A2, XM, NZ, measured, ref_h, Pl, Cl, O,
-                   plant_model, rows, law, flown)
+                   plant_model, rows, law, flown, lanes)
         _axpy(X, K2, h, Xs)
         reference_eval_call(ref_kind, RP, t_next, ref_n)
         lane_stage(t_next, Xs, K3, U2, W2, A2, XM, NZ, measured, ref_n, Pl, Cl, O, plant_model,
-                   rows, law, flown)
+                   rows, law, flown, lanes)
         _rk4_sum(X, K0, K1, K2, K3, h, Xn)
-        lane_status(Xn, U, ref_n, LIMS, st_dom, st_cmd, rows)
+        lane_status(Xn, U, ref_n, LIMS, st_dom, st_cmd, rows, lanes)
         # the bookkeeping of fixed_step.rk4_loop, lane by lane
         for l in range(L):
             if active[l] < 0.5:
@@ -319,22 +331,23 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
                 t_end[l] = t
                 active[l] = 0.0
                 left -= 1
-        _accept(X, Xn, active)
+        _accept(X, Xn, active, lanes)
         i += 1
 
 
 _PAD = 72  # doubles between the workspace's state-sized buffers
 
 
-def workspace_size(n: int) -> int:
-    """Doubles of a group's workspace for a state of n entries (see :func:`lane_loop`)."""
+def workspace_size(n: int, L: int) -> int:
+    """Doubles of a group's workspace for a state of n entries and L lanes (see
+    :func:`lane_loop`)."""
     return 7 * (n * L + _PAD) + 24 * L + n + 8 + (2 * NNZ + 5) * L + 60
 
 
 @kernel(parallel=True)
 def lanes_kernel(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LIMS,
                  t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason, t_end, active, noisy,
-                 measured, rows, law, flown) -> None:
+                 measured, rows, law, flown, lanes) -> None:
     """The groups of a batch in parallel (``prange`` over groups). Per group g (rows of the
     inputs): X[g], Pl[g], Cl[g], LIMS[g] … as in :func:`lane_loop`; every group shares
     law, models and options O (a :class:`~.lane_jit.LaneOptions`: one kernel per option
@@ -343,7 +356,7 @@ def lanes_kernel(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP,
         lane_loop(X[g], nsteps[g], dt[g], log_every[g], plant_model[g], Pl[g], Cl[g], O,
                   ref_kind[g], RP[g], LIMS[g], t_final[g], settle_tol[g], wlo[g], whi[g],
                   Wk[g], SI[g], acc[g], S[g], reason[g], t_end[g], active[g], noisy[g],
-                  measured[g] > 0.5, rows, law, flown)
+                  measured[g] > 0.5, rows, law, flown, lanes)
 
 
 def lane_eligible(s) -> bool:
@@ -390,6 +403,7 @@ def _kernel_args(arrs: dict[str, np.ndarray], law, flown: Flown
     stats, the runs of each group) for packed runs of one option set; ``flown``: the
     whole batch's :func:`lane_flown` (these runs may be a part of it)."""
     N, n = arrs["X0"].shape
+    L = lanes_for(flown)
     if N and np.any(arrs["O"] != arrs["O"][0]):
         raise ValueError("lane kernel arguments: the runs must share one option set")
     groups: dict[tuple, list[int]] = {}
@@ -425,12 +439,12 @@ def _kernel_args(arrs: dict[str, np.ndarray], law, flown: Flown
     S = np.tile(new_stats(), (G, L, 1))
     reason = np.zeros((G, L), dtype=np.int64)
     t_end = np.zeros((G, L))
-    Wk = np.zeros((G, workspace_size(n)))
+    Wk = np.zeros((G, workspace_size(n, L)))
     SI = np.zeros((G, 2 * L), dtype=np.int64)
     args = (X, arrs["nsteps"][first], arrs["dt"][first], arrs["log_every"][first],
             arrs["plant_model"][first], Pl, Cl, LaneOptions(arrs["O"][0]), arrs["ref_kind"][first],
             arrs["RP"][first], LIMS, t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason,
-            t_end, active, noisy, measured, LaneRows(n), law, flown)
+            t_end, active, noisy, measured, LaneRows(n), law, flown, Lanes(L))
     return args, (reason, t_end, acc, S), lanes
 
 
