@@ -55,6 +55,24 @@ def _functions(cres) -> list[tuple[int, str]]:
     return sorted(a for a in out if a[0])
 
 
+def _mapped_end(addr: int) -> int:
+    """The end of the readable memory from ``addr`` on (/proc/self/maps, adjacent mappings
+    merged; at most 400 kB): how far a function's code may be read when the next compiled
+    function lies in another mapping (reading beyond it is a segfault)."""
+    maps = []
+    for line in Path("/proc/self/maps").read_text().splitlines():
+        f = line.split()
+        lo, hi = (int(v, 16) for v in f[0].split("-"))
+        maps.append((lo, hi, f[1].startswith("r")))
+    end = None
+    for lo, hi, readable in sorted(maps):
+        if end is None and lo <= addr < hi and readable:
+            end = hi
+        elif end is not None and lo == end and readable:
+            end = hi
+    return min(end, addr + 400_000) if end is not None else addr
+
+
 def _disassemble(code: bytes) -> list[tuple[int, str]]:
     with tempfile.NamedTemporaryFile(suffix=".bin") as f:
         f.write(code)
@@ -122,7 +140,7 @@ def main() -> int:
               f"{sorted({n for _, n in funcs})}", file=sys.stderr)
         return 2
     later = [a for a, _ in funcs if a > loop]
-    code = ctypes.string_at(loop, min(later) - loop if later else 400_000)
+    code = ctypes.string_at(loop, min([*later, _mapped_end(loop)]) - loop)
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "perf.data"
         perf = subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", "4000",
