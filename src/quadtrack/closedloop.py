@@ -68,7 +68,12 @@ from .layout import (
     V_KQ,
     V_KT,
 )
-from .model.actuator import actuate, allocate_speeds_signed, rotor_speed_limits
+from .model.actuator import (
+    actuate,
+    allocate_speeds_signed,
+    allocation_priority,
+    rotor_speed_limits,
+)
 from .model.aerodynamics import NAERO, aero_wrench
 from .model.disturbances import NDIST, disturbance_at
 from .model.flown import (
@@ -84,7 +89,6 @@ from .model.flown import (
     Flown,
     FlownType,
     has_aero,
-    has_attitude_priority,
     has_disturbance,
     has_dryden,
     has_environment,
@@ -243,7 +247,7 @@ def _actuator_chain(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
     env = flown.flown.environment  # aerodynamics read the rotor speeds at every stage
     if flown.flown.motors:  # compiled with motors; P says whether this run has them
         def impl(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
-            priority = known(flown, K_PRIORITY, has_attitude_priority(P))
+            priority = known(flown, K_PRIORITY, allocation_priority(P))
             if known(flown, K_MOTORS, has_motors(P)):
                 motor_side(x, P, C, nz, u_cmd, omega, u_act, dx, priority)
             elif fresh:
@@ -252,7 +256,7 @@ def _actuator_chain(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
         def impl(flown, fresh, report, x, P, C, nz, u_cmd, omega, u_act, dx):
             if fresh:  # C starts with the belief vehicle block
                 actuate(u_cmd, C, P, omega, u_act, report or env,
-                        known(flown, K_PRIORITY, has_attitude_priority(P)))
+                        known(flown, K_PRIORITY, allocation_priority(P)))
     return impl
 
 

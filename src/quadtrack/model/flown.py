@@ -35,8 +35,8 @@ from numba.core.errors import TypingError
 from numba.extending import NativeValue, models, register_model, typeof_impl, unbox
 
 from ..jit import compiled_overload, kernel
-from ..layout import P_AERO, P_DIST, P_MOT, P_SENS, P_STEPS, P_WIND, V_ALLOC
-from .allocation import ALLOC_ATTITUDE_PRIORITY
+from ..layout import P_AERO, P_DIST, P_MOT, P_SENS, P_STEPS, P_WIND
+from .actuator import allocation_priority
 from .wind import D_ON, NWIND, gust_on, sine_on
 
 #: The switches, in the order of the type's key.
@@ -94,13 +94,6 @@ def has_motor_noise(P) -> bool:
 
 
 @kernel
-def has_attitude_priority(P) -> bool:
-    """The vehicle's firmware allocates with attitude priority (desaturation), not by
-    clipping (:mod:`quadtrack.model.allocation`)."""
-    return P[V_ALLOC] == ALLOC_ATTITUDE_PRIORITY
-
-
-@kernel
 def noise_sources(P) -> bool:
     """True if the run has any random input (turbulence, sensor errors, motor noise)."""
     if P.shape[0] <= P_STEPS:
@@ -120,7 +113,7 @@ def model_flags(P) -> tuple[bool, ...]:
     """The :data:`EXACT` flags of one run's true-plant array P (the compiled tests above,
     called from Python)."""
     P = np.ascontiguousarray(P, dtype=float)
-    priority = bool(has_attitude_priority(P))  # the vehicle block's: every P has it
+    priority = bool(allocation_priority(P))  # the vehicle block's: every P has it
     if P.shape[0] <= P_STEPS:
         return (False,) * (len(EXACT) - 1) + (priority,)
     wind = bool(has_wind(P))
