@@ -61,10 +61,9 @@ LANES_MODELS = 8
 
 def lanes_for(flown) -> int:
     """The lane count of the kernels that fly ``flown`` (:class:`~quadtrack.model.flown.Flown`):
-    :data:`LANES_MODELS` with any optional model, else :data:`LANES`."""
-    models = flown is not None and (flown.motors or flown.environment or flown.sensors
-                                    or flown.noise)
-    return LANES_MODELS if models else LANES
+    :data:`LANES_MODELS` with any optional model (:attr:`Flown.any_model`), else
+    :data:`LANES`."""
+    return LANES_MODELS if flown.any_model else LANES
 
 _OPTS = {"fastmath": set(FASTMATH), "error_model": "numpy"}
 

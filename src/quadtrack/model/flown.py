@@ -165,6 +165,11 @@ class Flown:
         return replace(fl, exact=flags.pop()) if len(flags) == 1 else fl
 
     @property
+    def any_model(self) -> bool:
+        """True if any optional model is flown (a switch of :data:`SWITCHES` is on)."""
+        return any(getattr(self, s) for s in SWITCHES)
+
+    @property
     def key(self) -> str:
         on = [s for s in (*SWITCHES, "held") if getattr(self, s)]
         key = "+".join(on) if on else "ideal"
