@@ -33,7 +33,8 @@ def _branchy(x, n):
 
 def test_installed_on_this_numba():
     # the numba the package pins has the internals the patches were written for
-    assert patches.INSTALLED == {"inline_copy", "config_eq", "live_map"}
+    assert patches.INSTALLED == {"inline_copy", "config_eq", "live_map", "inline_typing",
+                                 "inline_memo"}
     assert icc.copy.__name__ == patches._SHIM_NAME
     from numba.core import analysis, ir_utils
     from numba.parfors import parfor
@@ -122,10 +123,14 @@ def test_opt_out_leaves_numba_alone():
     env = {**os.environ, "QUADTRACK_NUMBA_PATCHES": "0"}
     code = ("import copy, quadtrack; from quadtrack import _numba_patches as p; "
             "from numba.core import inline_closurecall as icc; "
-            "print(sorted(p.INSTALLED), icc.copy is copy)")
+            "from numba.core import dispatcher as d; from numba.core.typing import templates as t; "
+            "print(sorted(p.INSTALLED), icc.copy is copy, "
+            "d._DispatcherBase.get_call_template.__module__, "
+            "t._OverloadFunctionTemplate.generic.__module__)")
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                        check=True)
-    assert r.stdout.split() == ["[]", "True"]
+    assert r.stdout.split() == ["[]", "True", "numba.core.dispatcher",
+                                "numba.core.typing.templates"]
 
 
 def _random_flow(rng, n: int, nvars: int):
@@ -186,3 +191,112 @@ def test_live_map_is_numbas_in_a_real_compile(monkeypatch):
 
     assert outer(2.25, 9) == _branchy(2.25, 9) + _branchy(-2.25, 10)
     assert len(calls) > 5 and all(c is not False for c in calls) and sum(calls) > 50
+
+
+# --- inline overloads: typed once, never compiled alone --------------------------------
+_OVERLOAD_CODE = r"""
+import sys
+import quadtrack  # the patches (unless QUADTRACK_NUMBA_PATCHES=0)
+import numba
+from numba import njit
+from numba.core import event, inline_closurecall as icc
+from numba.extending import overload
+
+def poly(x, k):
+    raise NotImplementedError
+
+@overload(poly, inline="always")
+def _poly(x, k):
+    if isinstance(k, numba.types.Integer):
+        def impl(x, k):  # branchy enough to be worth typing
+            s = 0.0
+            for i in range(k):
+                s = s * x + (i if i % 2 else -i)
+            return s
+        return impl
+
+def lit(x, k):
+    raise NotImplementedError
+
+@overload(lit, inline="always")
+def _lit(x, k):
+    if isinstance(k, numba.types.IntegerLiteral):
+        v = k.literal_value
+        def impl(x, k):
+            return x * v
+        return impl
+    def impl(x, k):
+        return numba.literally(k)
+    return impl
+
+@njit(cache=False)
+def caller(x, y):
+    return poly(x, 5) + poly(y, 5) + poly(x + y, 7) + lit(x, 3)
+
+compiled, untyped = [], []
+class L(event.Listener):
+    def on_start(self, ev):
+        compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+    def on_end(self, ev):
+        pass
+event.register("numba:compile", L())
+orig = icc.InlineWorker.run_untyped_passes
+def count(self, func, enable_ssa=False):
+    untyped.append(func.__qualname__)
+    return orig(self, func, enable_ssa)
+icc.InlineWorker.run_untyped_passes = count
+print(repr(caller(0.75, -1.5)))
+print(sum(c.startswith("_poly") for c in compiled), sum(u.startswith("_poly") for u in untyped))
+"""
+
+
+def _run_overload_code(patched: bool) -> tuple[float, int, int]:
+    env = {**os.environ, "QUADTRACK_NUMBA_PATCHES": "1" if patched else "0"}
+    r = subprocess.run([sys.executable, "-c", _OVERLOAD_CODE], env=env, capture_output=True,
+                       text=True, check=True)
+    value, counts = r.stdout.strip().splitlines()[-2:]
+    n_compiled, n_untyped = map(int, counts.split())
+    return float(value), n_compiled, n_untyped
+
+
+def _poly(x: float, k: int) -> float:
+    s = 0.0
+    for i in range(k):
+        s = s * x + (i if i % 2 else -i)
+    return s
+
+
+def test_inline_overloads_typed_once_not_compiled_alone():
+    """An ``inline="always"`` overload called at three sites (two signatures) plus one that
+    needs ``literally``: the same value with and without the patches; unpatched, numba
+    compiles the implementation alone and runs its untyped passes at every re-typing;
+    patched it compiles nothing alone and types it once per signature."""
+    want = _poly(0.75, 5) + _poly(-1.5, 5) + _poly(-0.75, 7) + 0.75 * 3
+    v0, c0, u0 = _run_overload_code(False)
+    v1, c1, u1 = _run_overload_code(True)
+    assert v0 == v1 == want
+    assert c0 >= 1 and c1 == 0
+    assert u1 < u0  # typed again at every re-typing unpatched, once patched
+
+
+def test_inline_overload_typing_error_still_raised():
+    """Skipping the implementation's own compile must not hide its errors."""
+    import pytest
+    from numba.core.errors import TypingError
+    from numba.extending import overload
+
+    def broken(x):
+        raise NotImplementedError
+
+    @overload(broken, inline="always")
+    def _broken(x):
+        def impl(x):
+            return x.no_such_attribute + 1
+        return impl
+
+    @njit(cache=False)
+    def call(x):
+        return broken(x)
+
+    with pytest.raises(TypingError):
+        call(1.0)

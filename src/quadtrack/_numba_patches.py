@@ -1,4 +1,4 @@
-"""Three compile-time fixes to numba internals: same IR and machine code, less time to get it.
+"""Five compile-time fixes to numba internals: same IR and machine code, less time to get it.
 
 A first run spends most of its time in numba's Python-side passes, and two of their costs
 grow faster than the code does (measured on the paper's first run, benchmarks/README.md,
@@ -26,6 +26,16 @@ grow faster than the code does (measured on the paper's first run, benchmarks/RE
   returns the same sets (the least fixed point does not depend on the visiting order;
   tests/test_numba_patches.py compares the two on random graphs and on real compiles).
 
+* **An inline overload compiled alone, and typed again at every re-typing.** For every
+  ``inline="always"`` overload (the control law's and the models' switches) numba first
+  compiles the implementation to machine code it never uses (its body is inlined), and
+  its typing runs the implementation's untyped passes and type inference again each time
+  type inference revisits the call (the law: three times, ≈ 1 s each).
+  :func:`install_inline_typing` types it without the compile (kept where the
+  implementation names ``literally``), :func:`install_inline_memo` keeps the signature
+  per argument types. Together: 60 functions compiled instead of 73, the paper's first
+  run 20.3 → 15.0 s (``benchmarks/compile_profile.py``), trajectories bit-identical.
+
 Installed on import of :mod:`quadtrack.jit` (they then serve any numba code in the
 process); ``QUADTRACK_NUMBA_PATCHES=0`` leaves numba untouched, and a numba whose internals
 do not look as expected is left alone (:data:`INSTALLED` says what was patched).
@@ -39,7 +49,8 @@ import sys
 import types
 from collections import defaultdict
 
-#: What :func:`install` patched in this process: "inline_copy", "config_eq", "live_map".
+#: What :func:`install` patched in this process: "inline_copy", "config_eq", "live_map",
+#: "inline_typing", "inline_memo".
 INSTALLED: set[str] = set()
 
 _SHIM_NAME = "quadtrack_inline_copy"
@@ -222,6 +233,123 @@ def install_live_map() -> bool:
     return True
 
 
+_LITERAL_NAMES = frozenset({"literally", "literal_unroll"})
+
+
+def _names_literal(code) -> bool:
+    """True if ``code`` (or a function nested in it) names ``literally`` or
+    ``literal_unroll`` (then numba's compile-first typing is kept, see
+    :func:`install_inline_typing`)."""
+    if _LITERAL_NAMES & set(code.co_names):
+        return True
+    return any(_names_literal(c) for c in code.co_consts if isinstance(c, types.CodeType))
+
+
+def install_inline_typing() -> bool:
+    """Type an ``inline="always"`` overload's implementation without compiling it first; False
+    if this numba's overload typing is not the one the patch was written for.
+
+    ``_OverloadFunctionTemplate.generic`` asks the implementation's dispatcher for a call
+    template before it runs the untyped passes and type inference on the implementation
+    itself, and keeps only the folded argument types of the answer; but the dispatcher
+    answers by compiling the implementation to machine code, which is then thrown away (the
+    body is always inlined). numba does it so that a ``literally`` in the implementation
+    raises where the dispatcher can handle it (numba issue 5887); implementations that name
+    neither ``literally`` nor ``literal_unroll`` get the folded types without the compile.
+    """
+    try:
+        from numba.core import dispatcher, typing
+        from numba.core.typing import templates
+    except ImportError:  # pragma: no cover - another numba
+        return False
+    from numba.core import types as nbtypes
+
+    cls = dispatcher._DispatcherBase
+    orig = getattr(cls, "get_call_template", None)
+    if getattr(orig, "__name__", "") == "_get_call_template":
+        return True
+    generic = getattr(getattr(templates, "_OverloadFunctionTemplate", None), "generic", None)
+    gcode = getattr(generic, "__code__", None)
+    build = getattr(getattr(templates, "_OverloadFunctionTemplate", None), "_build_impl", None)
+    bcode = getattr(build, "__code__", None)
+    dcode = getattr(getattr(nbtypes.Dispatcher, "get_call_type", None), "__code__", None)
+    if orig is None or gcode is None or bcode is None or dcode is None or \
+            "get_call_type" not in bcode.co_names or "get_call_template" not in gcode.co_names or \
+            "type_inference_stage" not in gcode.co_names or not {
+                "_compiler", "fold_argument_types", "compile"} <= set(orig.__code__.co_names):
+        return False  # pragma: no cover - another numba
+
+    def _get_call_template(self, args, kws):
+        f = sys._getframe(1)
+        if f.f_code is not gcode:  # or _build_impl's check, via types.Dispatcher
+            g = f.f_back
+            if f.f_code is not dcode or g is None or g.f_code is not bcode or \
+                    not getattr(getattr(g.f_locals.get("self"), "_inline", None),
+                                "is_always_inline", False):
+                return orig(self, args, kws)
+        if not self._can_compile or _names_literal(self.py_func.__code__):
+            return orig(self, args, kws)
+        pysig, args = self._compiler.fold_argument_types(args, kws)
+        tmpl = typing.make_concrete_template(f"CallTemplate({self.py_func.__name__})",
+                                             key=self.py_func.__name__,
+                                             signatures=self.nopython_signatures)
+        return tmpl, pysig, args, {}
+
+    cls.get_call_template = _get_call_template
+    return True
+
+
+def install_inline_memo() -> bool:
+    """Type each ``inline="always"`` overload once per argument types; False if this numba's
+    overload templates are not the ones the patch was written for.
+
+    Type inference resolves a call again whenever it revisits the call's constraint, and
+    ``_OverloadFunctionTemplate.generic`` then runs the implementation's untyped passes and
+    type inference again from its bytecode (the control law's overload: three times a first
+    paper run, ≈ 1 s each), although the answer is the same: the signature, and the typed IR
+    it stores for the inliner under the argument types (which the inliner copies at each
+    call site). The signature is kept per template class, argument types and compile
+    flags (the key numba's ``_get_impl`` caches the implementation under), the typed IR
+    stays where numba stored it the first time.
+    """
+    try:
+        from numba.core import targetconfig
+        from numba.core.typing import templates
+    except ImportError:  # pragma: no cover - another numba
+        return False
+    tcls = getattr(templates, "_OverloadFunctionTemplate", None)
+    orig = getattr(tcls, "generic", None)
+    if getattr(orig, "__name__", "") == "_generic":
+        return True
+    if orig is None or not hasattr(targetconfig.ConfigStack, "top_or_none") or \
+            "_inline_overloads" not in orig.__code__.co_names:
+        return False  # pragma: no cover - another numba
+
+    def _generic(self, args, kws):
+        inline = getattr(self, "_inline", None)
+        if inline is None or not inline.is_always_inline:
+            return orig(self, args, kws)
+        cls = type(self)
+        memo = cls.__dict__.get("_quadtrack_generic")
+        if memo is None:
+            memo = {}
+            cls._quadtrack_generic = memo
+        try:
+            key = (self.context, tuple(args), tuple(kws.items()),
+                   targetconfig.ConfigStack.top_or_none())
+            sig = memo.get(key)
+        except TypeError:  # an unhashable argument type: as numba does it
+            return orig(self, args, kws)
+        if sig is None or tuple(sig.args) not in self._inline_overloads:
+            sig = orig(self, args, kws)
+            if sig is not None:
+                memo[key] = sig
+        return sig
+
+    tcls.generic = _generic
+    return True
+
+
 def install() -> set[str]:
     """Install the patches unless ``QUADTRACK_NUMBA_PATCHES=0``; returns :data:`INSTALLED`."""
     if os.environ.get("QUADTRACK_NUMBA_PATCHES", "1").strip() == "0":
@@ -232,4 +360,8 @@ def install() -> set[str]:
         INSTALLED.add("config_eq")
     if install_live_map():
         INSTALLED.add("live_map")
+    if install_inline_typing():
+        INSTALLED.add("inline_typing")
+    if install_inline_memo():
+        INSTALLED.add("inline_memo")
     return INSTALLED
