@@ -34,12 +34,13 @@ def _branchy(x, n):
 def test_installed_on_this_numba():
     # the numba the package pins has the internals the patches were written for
     assert patches.INSTALLED == {"inline_copy", "config_eq", "live_map", "inline_typing",
-                                 "inline_memo"}
+                                 "inline_memo", "remove_dead"}
     assert icc.copy.__name__ == patches._SHIM_NAME
     from numba.core import analysis, ir_utils
     from numba.parfors import parfor
     assert analysis.compute_live_map is ir_utils.compute_live_map is patches.compute_live_map
     assert parfor.compute_live_map is patches.compute_live_map
+    assert ir_utils.remove_dead_block is patches.remove_dead_block
     assert patches.NUMBA_LIVE_MAP.__module__ == "numba.core.analysis"
 
 
@@ -300,3 +301,66 @@ def test_inline_overload_typing_error_still_raised():
 
     with pytest.raises(TypingError):
         call(1.0)
+
+
+def _aliasing(a, n):
+    """Views, set items, dead stores and a self-assignment: what dead-code removal reads."""
+    b = a[1:]
+    c = b
+    tmp = a.sum() * 0.0  # noqa: F841 - dead
+    s = 0.0
+    for i in range(n):
+        c[i % b.shape[0]] = i * 0.5
+        unused = i * 3  # noqa: F841 - dead
+        s = s + a[i % a.shape[0]]
+        if s > 10.0:
+            s = s
+    d = a.copy()
+    d[0] = 7.0  # a set item on a dead array
+    return s
+
+
+def test_remove_dead_block_is_numbas_in_real_compiles(monkeypatch):
+    """Every block numba's dead-code removal visits while compiling functions with views,
+    set items, dead stores and inlined code (with and without parallel loops): the patched
+    walk keeps the same statements, leaves the same live set and returns the same flag."""
+    from numba import prange
+    from numba.core import ir_utils
+
+    seen = []
+
+    def both(block, lives, call_table, arg_aliases, alias_map, alias_set, func_ir, typemap):
+        mine = copy.copy(block)
+        mine.body = list(block.body)
+        lives_mine = set(lives)
+        got = patches.remove_dead_block(mine, lives_mine, call_table, arg_aliases, alias_map,
+                                        alias_set, func_ir, typemap)
+        want = patches.NUMBA_REMOVE_DEAD_BLOCK(block, lives, call_table, arg_aliases,
+                                               alias_map, alias_set, func_ir, typemap)
+        seen.append((got == want, [id(x) for x in mine.body] == [id(x) for x in block.body],
+                     lives_mine == lives, want, len(block.body)))
+        return want
+
+    monkeypatch.setattr(ir_utils, "remove_dead_block", both)
+    inner = njit(inline="always")(_branchy)
+
+    @njit(cache=False)
+    def outer(a, n):
+        return _aliasing_j(a, n) + inner(a[0], n)
+
+    @njit(cache=False, parallel=True)
+    def par(a):
+        s = 0.0
+        for i in prange(a.shape[0]):
+            dead = a[i] * 2.0  # noqa: F841
+            s += a[i]
+        return s
+
+    _aliasing_j = njit(inline="always")(_aliasing)
+    a = np.arange(5.0)
+    assert outer(a.copy(), 9) == _aliasing(a.copy(), 9) + _branchy(0.0, 9)
+    assert par(a) == a.sum()
+    assert len(seen) > 20
+    assert all(f and b and lv for f, b, lv, _, _ in seen)
+    assert any(removed for *_, removed, _ in seen)  # the sample removes something
+    assert sum(n for *_, n in seen) > 100

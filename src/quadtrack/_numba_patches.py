@@ -1,4 +1,4 @@
-"""Five compile-time fixes to numba internals: same IR and machine code, less time to get it.
+"""Six compile-time fixes to numba internals: same IR and machine code, less time to get it.
 
 A first run spends most of its time in numba's Python-side passes, and two of their costs
 grow faster than the code does (measured on the paper's first run, benchmarks/README.md,
@@ -35,6 +35,13 @@ grow faster than the code does (measured on the paper's first run, benchmarks/RE
   implementation names ``literally``), :func:`install_inline_memo` keeps the signature
   per argument types. Together: 60 functions compiled instead of 73, the paper's first
   run 20.3 → 15.0 s (``benchmarks/compile_profile.py``), trajectories bit-identical.
+* **Dead-code removal unions the live set with its aliases at every statement.**
+  ``ir_utils.remove_dead_block`` forms "live variables, their aliases and the arguments'
+  aliases" before looking at each statement, a union of sets of the function's size,
+  though only a dead assignment, a ``setitem`` or an IR extension reads it: 1.15 s of the
+  paper's first run, seven rounds over the time loop after the overloads are inlined.
+  :func:`install_remove_dead` forms it only where it is read (0.15 s), the same statements
+  kept (tests/test_numba_patches.py compares the two on every block of real compiles).
 
 Installed on import of :mod:`quadtrack.jit` (they then serve any numba code in the
 process); ``QUADTRACK_NUMBA_PATCHES=0`` leaves numba untouched, and a numba whose internals
@@ -50,7 +57,7 @@ import types
 from collections import defaultdict
 
 #: What :func:`install` patched in this process: "inline_copy", "config_eq", "live_map",
-#: "inline_typing", "inline_memo".
+#: "inline_typing", "inline_memo", "remove_dead".
 INSTALLED: set[str] = set()
 
 _SHIM_NAME = "quadtrack_inline_copy"
@@ -350,6 +357,93 @@ def install_inline_memo() -> bool:
     return True
 
 
+def remove_dead_block(block, lives, call_table, arg_aliases, alias_map, alias_set, func_ir,
+                      typemap):
+    """``numba.core.ir_utils.remove_dead_block`` (drop the block's dead statements, walking
+    it backwards with the live set ``lives``), with the set "live variables, their aliases
+    and the arguments' aliases" formed only for the statements that read it (an assignment
+    whose target is dead, a ``setitem``, an IR extension) instead of for every statement:
+    numba unions sets of the function's size at each statement of each block, at every
+    round of dead-code elimination. The same statements are kept and the same flag is
+    returned."""
+    from numba.core import analysis, ir
+    from numba.core.ir_utils import has_no_side_effect, remove_dead_extensions
+
+    def with_aliases():
+        out = lives | arg_aliases
+        for v in lives & alias_set:
+            out |= alias_map[v]
+        return out
+
+    removed = False
+    kept = [block.terminator]
+    for stmt in reversed(block.body[:-1]):
+        ext = remove_dead_extensions.get(type(stmt))
+        if ext is not None:
+            stmt = ext(stmt, lives, with_aliases(), arg_aliases, alias_map, func_ir, typemap)
+            if stmt is None:
+                removed = True
+                continue
+        is_assign = isinstance(stmt, ir.Assign)
+        if is_assign:
+            lhs, rhs = stmt.target, stmt.value
+            if lhs.name not in lives and has_no_side_effect(rhs, with_aliases(), call_table):
+                removed = True
+                continue
+            if isinstance(rhs, ir.Var) and lhs.name == rhs.name:
+                removed = True
+                continue
+        elif isinstance(stmt, ir.Del):
+            if stmt.value not in lives:
+                removed = True
+                continue
+        elif isinstance(stmt, ir.SetItem):
+            if stmt.target.name not in with_aliases():
+                continue  # dropped without setting the flag, as numba does
+        usedefs = analysis.ir_extension_usedefs.get(type(stmt))
+        if usedefs is not None:
+            uses, defs = usedefs(stmt)
+            lives -= defs
+            lives |= uses
+        else:
+            lives |= {v.name for v in stmt.list_vars()}
+            if is_assign:  # the target is dead above, unless the value reads it (a = f(a))
+                if not isinstance(rhs, ir.Expr) or \
+                        lhs.name not in {v.name for v in rhs.list_vars()}:
+                    lives.remove(lhs.name)
+        kept.append(stmt)
+    kept.reverse()
+    block.body = kept
+    return removed
+
+
+#: numba's own ``remove_dead_block``, once :func:`install_remove_dead` has replaced it.
+NUMBA_REMOVE_DEAD_BLOCK = None
+
+
+def install_remove_dead() -> bool:
+    """Replace ``numba.core.ir_utils.remove_dead_block`` (called by ``remove_dead``, behind
+    every dead-code elimination) with :func:`remove_dead_block`; False if this numba's
+    function is not the one the patch was written for."""
+    try:
+        from numba.core import ir_utils
+    except ImportError:  # pragma: no cover - another numba
+        return False
+    orig = ir_utils.remove_dead_block
+    if orig is remove_dead_block:
+        return True
+    code = getattr(orig, "__code__", None)
+    if code is None or code.co_varnames[:8] != (
+            "block", "lives", "call_table", "arg_aliases", "alias_map", "alias_set",
+            "func_ir", "typemap") or not {"lives_n_aliases", "alias_lives"} <= set(
+            code.co_varnames) or "remove_dead_block" not in ir_utils.remove_dead.__code__.co_names:
+        return False  # pragma: no cover - another numba
+    global NUMBA_REMOVE_DEAD_BLOCK
+    NUMBA_REMOVE_DEAD_BLOCK = orig
+    ir_utils.remove_dead_block = remove_dead_block
+    return True
+
+
 def install() -> set[str]:
     """Install the patches unless ``QUADTRACK_NUMBA_PATCHES=0``; returns :data:`INSTALLED`."""
     if os.environ.get("QUADTRACK_NUMBA_PATCHES", "1").strip() == "0":
@@ -364,4 +458,6 @@ def install() -> set[str]:
         INSTALLED.add("inline_typing")
     if install_inline_memo():
         INSTALLED.add("inline_memo")
+    if install_remove_dead():
+        INSTALLED.add("remove_dead")
     return INSTALLED

@@ -1,8 +1,11 @@
 """The one decorator for compiled model, controller and engine code.
 
-``@kernel`` = ``numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")``: cached on
-disk (see :mod:`quadtrack._cache`), with the fast-math flags that only contract (FMA), use
-reciprocals, ignore the sign of zero and allow approximate library functions. Not set:
+``@kernel`` = ``numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy",
+no_cfunc_wrapper=True)``: cached on disk (see :mod:`quadtrack._cache`), without the C-callable
+wrapper numba otherwise builds for every function (nothing here takes a function's C
+address; 58 wrappers less to lower and compile on a first run), with the fast-math flags
+that only contract (FMA), use reciprocals, ignore the sign of zero and allow approximate
+library functions. Not set:
 ``reassoc`` (re-association would undo compensated arithmetic such as the argument
 reduction of :func:`quadtrack.mathfn.sincos`) and ``nnan``/``ninf`` (the engines' domain
 check must see non-finite values exactly). Measured effect of the flags on the paper's
@@ -37,7 +40,8 @@ FASTMATH = {"contract", "arcp", "nsz", "afn"}
 def kernel(func=None, *, inline: bool = False, **options):
     """Compile ``func`` with the project's options; ``inline=True`` has numba inline it into
     every caller (see the module docstring); extra numba options pass on."""
-    opts = {"cache": True, "fastmath": set(FASTMATH), "error_model": "numpy", **options}
+    opts = {"cache": True, "fastmath": set(FASTMATH), "error_model": "numpy",
+            "no_cfunc_wrapper": True, **options}
     if inline:
         opts["inline"] = "always"
     deco = njit(**opts)

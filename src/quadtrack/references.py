@@ -174,7 +174,9 @@ class Trajectory:
         if self._spec is None:
             raise NotImplementedError("a custom Trajectory must implement at(t)")
         out = np.empty((NREF_OUT, NREF_ORDER))
-        reference_eval(self._spec[0], self._spec[1], float(t), out)
+        # the engines' called copy (compiled for their cold paths anyway): an own compile
+        # of reference_eval for this one call from Python cost ≈ 0.5 s of a first run
+        reference_eval_call(self._spec[0], self._spec[1], float(t), out)
         return out
 
     def evaluate(self, t: float | Sequence[float] | np.ndarray) -> np.ndarray:

@@ -63,7 +63,7 @@ from ..model.flown import Flown
 from ..model.noise_inputs import noise_sources, refresh_noise
 from ..model.sensors import S_DELAY
 from ..model.wind import D_ON
-from ..references import reference_eval
+from ..references import reference_eval_call
 
 #: Right-hand-side evaluations after which a run is given up as ``solver_failed``.
 MAX_EVALS = 10_000_000
@@ -144,7 +144,7 @@ class _Loop:
 
     def reference(self, t: float) -> np.ndarray:
         out = np.empty((4, 5))
-        reference_eval(self.args[4], self.args[5], t, out)
+        reference_eval_call(self.args[4], self.args[5], t, out)
         return out
 
     def sample(self, t: float, x: np.ndarray):
