@@ -34,7 +34,7 @@ def _branchy(x, n):
 def test_installed_on_this_numba():
     # the numba the package pins has the internals the patches were written for
     assert patches.INSTALLED == {"inline_copy", "config_eq", "live_map", "inline_typing",
-                                 "inline_memo", "remove_dead"}
+                                 "inline_memo", "remove_dead", "list_vars"}
     assert icc.copy.__name__ == patches._SHIM_NAME
     from numba.core import analysis, ir_utils
     from numba.parfors import parfor
@@ -364,3 +364,37 @@ def test_remove_dead_block_is_numbas_in_real_compiles(monkeypatch):
     assert all(f and b and lv for f, b, lv, _, _ in seen)
     assert any(removed for *_, removed, _ in seen)  # the sample removes something
     assert sum(n for *_, n in seen) > 100
+
+
+def test_list_vars_are_numbas_on_real_ir(monkeypatch):
+    """Every statement (and every expression) of the IR of functions with loops, branches,
+    calls with keywords, tuples, slices and inlined code: the patched ``list_vars`` gives
+    the same variable objects in the same order as numba's own."""
+    from numba.core import ir
+
+    def kw(a, b=2.0, *, c=1):
+        t = (a, b, c)
+        return t[0] * t[1] + c
+
+    def many(x, n):
+        s = _branchy(x, n)
+        arr = np.arange(n)[1:n - 1:2]
+        return kw(s, b=x, c=n) + arr.sum() + max(x, s, 3.0)
+
+    irs = [run_frontend(f) for f in (_branchy, many, kw, _aliasing)]
+    stmts = []
+    for fir in irs:
+        for block in fir.blocks.values():
+            for st in block.body:
+                stmts.append(st)
+                if isinstance(st, ir.Assign) and isinstance(st.value, ir.Expr):
+                    stmts.append(st.value)
+
+    def listed():
+        return [[id(v) for v in st.list_vars()] for st in stmts]
+
+    fast = listed()
+    monkeypatch.setattr(ir.Inst, "_rec_list_vars", patches.NUMBA_REC_LIST_VARS)
+    want = listed()
+    assert fast == want
+    assert len(stmts) > 150 and sum(map(len, want)) > 200

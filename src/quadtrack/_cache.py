@@ -175,8 +175,9 @@ def _install_guards(caching) -> None:
     cache.load_overload = load_overload
 
 
-NOTICE = ("quadtrack: compiling the simulator for this scenario (first run only, about half "
-          "a minute per control law) ...")
+NOTICE = ("quadtrack: compiling the simulator for this scenario (first run only: ≈ 15 s for "
+          "a run, up to minutes for a batch kernel with every model; once per control law "
+          "and set of models) ...")
 
 
 @contextlib.contextmanager

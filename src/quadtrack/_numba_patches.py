@@ -1,4 +1,4 @@
-"""Six compile-time fixes to numba internals: same IR and machine code, less time to get it.
+"""Seven compile-time fixes to numba internals: same IR and machine code, less time to get it.
 
 A first run spends most of its time in numba's Python-side passes, and two of their costs
 grow faster than the code does (measured on the paper's first run, benchmarks/README.md,
@@ -42,6 +42,9 @@ grow faster than the code does (measured on the paper's first run, benchmarks/RE
   paper's first run, seven rounds over the time loop after the overloads are inlined.
   :func:`install_remove_dead` forms it only where it is read (0.15 s), the same statements
   kept (tests/test_numba_patches.py compares the two on every block of real compiles).
+* **Each statement's variables listed by lists made and extended at every level.**
+  :func:`install_list_vars` fills one list (``Inst._rec_list_vars``; the same variables in
+  the same order).
 
 Installed on import of :mod:`quadtrack.jit` (they then serve any numba code in the
 process); ``QUADTRACK_NUMBA_PATCHES=0`` leaves numba untouched, and a numba whose internals
@@ -57,7 +60,7 @@ import types
 from collections import defaultdict
 
 #: What :func:`install` patched in this process: "inline_copy", "config_eq", "live_map",
-#: "inline_typing", "inline_memo", "remove_dead".
+#: "inline_typing", "inline_memo", "remove_dead", "list_vars".
 INSTALLED: set[str] = set()
 
 _SHIM_NAME = "quadtrack_inline_copy"
@@ -444,6 +447,65 @@ def install_remove_dead() -> bool:
     return True
 
 
+def _collect_vars(val, out: list, Var, Inst) -> None:
+    """The variables in ``val`` into ``out``, in the order numba's ``Inst._rec_list_vars``
+    lists them (a variable; an instruction's own ``list_vars``; the items of a list or tuple;
+    the values of a dict; nothing else), the common exact types tested first."""
+    t = type(val)
+    if t is Var:
+        out.append(val)
+    elif t is dict:
+        for v in val.values():
+            _collect_vars(v, out, Var, Inst)
+    elif t is list or t is tuple:
+        for v in val:
+            _collect_vars(v, out, Var, Inst)
+    elif isinstance(val, Var):
+        out.append(val)
+    elif isinstance(val, Inst):
+        out.extend(val.list_vars())
+    elif isinstance(val, (list, tuple)):
+        for v in val:
+            _collect_vars(v, out, Var, Inst)
+    elif isinstance(val, dict):
+        for v in val.values():
+            _collect_vars(v, out, Var, Inst)
+
+
+#: numba's own ``Inst._rec_list_vars``, once :func:`install_list_vars` has replaced it.
+NUMBA_REC_LIST_VARS = None
+
+
+def install_list_vars() -> bool:
+    """``Inst._rec_list_vars`` (behind every statement's ``list_vars``: the use-def,
+    liveness and dead-code walks ask for it ≈ 400,000 times a first paper run) as one list
+    filled by :func:`_collect_vars` instead of a list made and extended at every level of
+    the recursion; the same variables in the same order. False if this numba's IR is not
+    the one the patch was written for."""
+    try:
+        from numba.core import ir
+    except ImportError:  # pragma: no cover - another numba
+        return False
+    orig = getattr(ir.Inst, "_rec_list_vars", None)
+    if getattr(orig, "__name__", "") == "_rec_list_vars_fast":
+        return True
+    code = getattr(orig, "__code__", None)
+    if code is None or code.co_varnames[:2] != ("self", "val") or \
+            "_rec_list_vars" not in code.co_names:
+        return False  # pragma: no cover - another numba
+    Var, Inst = ir.Var, ir.Inst
+
+    def _rec_list_vars_fast(self, val):
+        out: list = []
+        _collect_vars(val, out, Var, Inst)
+        return out
+
+    global NUMBA_REC_LIST_VARS
+    NUMBA_REC_LIST_VARS = orig
+    ir.Inst._rec_list_vars = _rec_list_vars_fast
+    return True
+
+
 def install() -> set[str]:
     """Install the patches unless ``QUADTRACK_NUMBA_PATCHES=0``; returns :data:`INSTALLED`."""
     if os.environ.get("QUADTRACK_NUMBA_PATCHES", "1").strip() == "0":
@@ -460,4 +522,6 @@ def install() -> set[str]:
         INSTALLED.add("inline_memo")
     if install_remove_dead():
         INSTALLED.add("remove_dead")
+    if install_list_vars():
+        INSTALLED.add("list_vars")
     return INSTALLED
