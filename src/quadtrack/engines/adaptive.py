@@ -21,8 +21,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import DOP853
-from scipy.optimize import brentq
 
 from .. import _interrupt
 from ..closedloop import (
@@ -171,6 +169,11 @@ def _integrate(fun, t0: float, y0: np.ndarray, t1: float, t_eval: np.ndarray, lo
                limits, rtol: float, atol: float):
     """Step DOP853 from (t0, y0) to t1; returns (times, states, reason, t_stop, message) with
     the states at the ``t_eval`` times reached and, for a stop, the state where it happened."""
+    # imported here: scipy.integrate is 40 % of importing quadtrack (0.27 of 0.70 s), and
+    # only an adaptive run needs it
+    from scipy.integrate import DOP853
+    from scipy.optimize import brentq
+
     ts: list[float] = []
     ys: list[np.ndarray] = []
     k = 0
