@@ -354,7 +354,7 @@ def environment(flown, t, x, tr, omega, P, nz, dx):
     return (fe0, fe1, fe2), (mb0, mb1, mb2)
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def domain_check(x, ref, limits) -> int:
     """STOP_NONE inside the domain, else why not (:data:`quadtrack.layout.STOP_ROLL` …).
 

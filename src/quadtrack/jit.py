@@ -19,11 +19,19 @@ time"):
   rotations, rotor wrench, saturations, wind and aerodynamics). Compiling these once
   instead of at every call site cut the first run from 84 s to 38 s.
 * ``@kernel(inline=True)``: numba inlines the body into every caller before typing. For
-  the wiring that passes arrays (the closed loop, the RK4 step, the control laws, which
-  must compile to one function without reference counting) and the few hot leaves the
-  measurement showed LLVM leaving as calls (:func:`~quadtrack.mathfn.sincos`, the
-  attitude's trig, the harmonic reference, the actuator chain): each costs compile time
-  at every call site, so the list stays short.
+  the wiring that passes arrays (the closed loop, the RK4 step, the laws' inner pieces,
+  compiled into one function without reference counting) and hot leaves the measurement
+  showed LLVM leaving as calls (:func:`~quadtrack.mathfn.sincos`, the actuator chain):
+  each costs compile time at every call site, so the list stays short.
+* ``@kernel(forceinline=True)`` (numba's own option): compiled once by numba, its LLVM
+  function marked ``alwaysinline``, so LLVM inlines it into every caller after numba's
+  typing. For the laws' entry points (one call site, a large body: typed once instead of
+  inside the time loop and again at the overload's inlining) and for the hot leaves LLVM's
+  cost model left as calls (the harmonic reference, the attitude's trig, the domain check,
+  the signed rotor speed): the paper's cold first run 0.82× (benchmarks/README.md,
+  "Compile time"), the same machine code for every scenario the switch was checked on.
+  Where it changed the last bits of a trajectory (``sincos``, the geometric law) or cost
+  more than it saved (the RK4 step) the function stays numba-inlined.
 """
 
 from __future__ import annotations

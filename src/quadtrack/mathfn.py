@@ -116,7 +116,7 @@ def _reduced_sincos(x: float, k) -> tuple[float, float]:
     return s, c
 
 
-@kernel(inline=True)
+@kernel(inline=True)  # numba-inlined: forceinline changed a Dryden run's last bits
 def sincos(x: float) -> tuple[float, float]:
     """(sin x, cos x) [x in rad]; see the module docstring for the accuracy."""
     if not abs(x) < REDUCTION_LIMIT:  # also NaN and ±inf: libm's answer

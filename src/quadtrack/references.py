@@ -37,7 +37,7 @@ REF_PPOLY = 1
 REF_TABLE = 2
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def _harmonic_eval(rp, t, out) -> None:
     # layout (see Harmonic._pack): [nfreq, offsets(4), rates(4), then per frequency
     # w, nterm, nterm × (axis, α, β)] with a·sin(wt + φ) = α sin wt + β cos wt

@@ -136,7 +136,7 @@ class FullStatePaperController(Controller):
         return {"name": self.name, "gains": asdict(self.gains), "options": opts}
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def fullstate_law_output(t, y, ty, ref, C, O, u, dx) -> None:
     """The full-state law for the engines (:mod:`.registry`); it has no states."""
     fullstate_output(paper_measurement(y), y[5], ref, C, O, u)

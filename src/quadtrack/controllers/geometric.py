@@ -312,7 +312,7 @@ class GeometricController(Controller):
                 "options": {"desired_rates": self.desired_rates}}
 
 
-@kernel(inline=True)
+@kernel(inline=True)  # numba-inlined: forceinline (as the other laws) changed its last bits
 def geometric_law_output(t, y, ty, ref, C, O, u, dx) -> None:
     """The SE(3) law for the engines (:mod:`.registry`); it has no states."""
     geometric_output(y, ref, C, O, u)

@@ -689,7 +689,7 @@ class PaperController(Controller):
         return {"name": self.name, "gains": asdict(self.gains), "options": self.options.as_dict()}
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def paper_law_output(t, y, ty, ref, C, O, u, dx) -> None:
     """The paper's law for the engines (:mod:`.registry`): eqs (11)-(12), (14), (16) on the
     measurement without ż; ẑ2, σ11, σ12 and the rejection states into dx[IXC:]."""

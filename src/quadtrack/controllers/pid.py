@@ -247,7 +247,7 @@ class CascadedPIDController(Controller):
         return {"name": self.name, "gains": asdict(self.gains)}
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def pid_law_output(t, y, ty, ref, C, O, u, dx) -> None:
     """The cascade for the engines (:mod:`.registry`): wrench and integrator derivatives."""
     store_states(dx, pid_output(y, controller_states(y), ref, C, O, u))

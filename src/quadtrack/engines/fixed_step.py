@@ -173,7 +173,7 @@ def _sensor_tick(flown, measured, i, hold_steps, x, P, nz, xm, ring, x_tick):
     return impl
 
 
-@kernel(inline=True)
+@kernel(inline=True)  # numba-inlined: forceinline cost 1.5 s more of a first run's compile
 def rk4_step(t, h, t_next, i, Wk, K, Rb, n, npp, ncc, nrp, nring, RP, hold, hold_steps, tick,
              ref_ready, measured, plant_model, O, ref_kind, law, flown) -> None:
     """One classical RK4 step of ``h`` from (t, x) into ``xn`` (continuous or ZOH).

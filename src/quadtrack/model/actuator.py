@@ -44,7 +44,7 @@ def applied_square(w2: float, reversible: bool, wmin: float, wmax: float) -> flo
     return hi if a > hi else a
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def signed_speed(a: float) -> float:
     """The rotor speed sign(ω²)·√|ω²| [rad/s] of a signed squared speed ω² = a (√a for
     a ≥ 0): the speed reported for an applied ω², the motor command for an allocated one."""

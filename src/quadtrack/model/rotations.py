@@ -95,7 +95,7 @@ def euler_rate_matrix_inv(phi: float, theta: float) -> np.ndarray:
     return Wi
 
 
-@kernel(inline=True)
+@kernel(forceinline=True)
 def attitude_trig(phi: float, theta: float, psi: float):
     """(sφ, cφ, sθ, cθ, sψ, cψ): computed once per evaluation and passed to the ``*_t``
     functions, so the hot path takes each sine and cosine once."""
