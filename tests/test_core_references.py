@@ -116,3 +116,46 @@ def test_harmonic_terms_sharing_a_frequency_match_closed_form():
 def test_harmonic_term_must_be_a_triple():
     with pytest.raises(ConfigError, match=r"reference.terms\[1\]\[0\]"):
         qt.Harmonic(terms=([], [(1.0, 2.0)], [], []))
+
+
+def test_constant_kind_evaluates_as_the_int_kind():
+    """The engines' two ways to name a reference kind, a RefKind constant (only that kind
+    compiled) and an int (all kinds compiled, one taken), give the same numbers for a
+    harmonic, a piecewise-polynomial and a tabulated reference."""
+    from quadtrack import references as R
+
+    trajs = [R.PaperTrajectory(), R.SmoothStep((0, 0, 0, 0), (1.0, -2.0, 3.0, 0.5), 0.5, 4.0)]
+    specs = [t.compiled_spec() for t in trajs] + [trajs[0].tabulate(0.0, 0.01, 801)]
+    assert sorted(k for k, _ in specs) == [R.REF_HARMONIC, R.REF_PPOLY, R.REF_TABLE]
+    ts = np.array([0.0, 0.013, 1.7, 3.999, 7.9, 12.0])
+    for kind, rp in specs:
+        want = np.empty((ts.size, 4, 5))
+        for i, t in enumerate(ts):
+            R.reference_eval_call(kind, rp, float(t), want[i])
+            got = np.empty((4, 5))
+            R.reference_eval_call(R.RefKind(kind), rp, float(t), got)
+            assert np.array_equal(got, want[i])
+        many = np.empty_like(want)
+        R.reference_eval_many(R.RefKind(kind), rp, ts, many)
+        assert np.array_equal(many, want)
+        assert np.abs(want).max() > 0.1  # a real reference, not zeros
+    assert R.kind_constant(np.array([2, 2, 2])).kind == 2
+    mixed = np.array([0, 1])
+    assert R.kind_constant(mixed) is mixed
+
+
+def test_a_harmonic_run_compiles_no_other_reference_kind(tmp_path):
+    """Only what the scenario flies is compiled: the paper's run (a harmonic reference)
+    compiles neither the piecewise polynomial nor the table evaluation."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import quadtrack as qt; from quadtrack import references as R; "
+            "qt.simulate(qt.load_scenario('paper').with_(duration=0.5)); "
+            "print(len(R._ppoly_eval.signatures), len(R._table_eval.signatures), "
+            "len(R._harmonic_eval.signatures) > 0)")
+    env = {**os.environ, "QUADTRACK_NUMBA_CACHE": str(tmp_path / "cache")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout.split()
+    assert out == ["0", "0", "True"]

@@ -37,6 +37,8 @@ time"):
 from __future__ import annotations
 
 from numba import njit
+from numba import types as nbtypes
+from numba.extending import NativeValue, models, register_model, typeof_impl, unbox
 
 from . import _numba_patches
 
@@ -60,6 +62,23 @@ def kernel(func=None, *, inline: bool = False, **options):
 #: generator: the lane engine (:mod:`quadtrack.engines.lane_jit`) compiles the same
 #: generators a second way, without re-writing them.
 OVERLOADS: dict = {}
+
+
+class ConstantType(nbtypes.Type):
+    """numba type of a Python object that carries a compile-time constant ``value`` (in the
+    type's name, so numba compiles and caches one function per value); at run time the
+    argument is a dummy."""
+
+    def __init__(self, value) -> None:
+        self.value = value
+        super().__init__(name=f"{type(self).__name__.removesuffix('Type')}({value!r})")
+
+
+def register_constant(cls: type, numba_type: type, attr: str) -> None:
+    """Type instances of ``cls`` as ``numba_type(obj.<attr>)``, passed as a dummy."""
+    typeof_impl.register(cls)(lambda val, c: numba_type(getattr(val, attr)))
+    register_model(numba_type)(models.OpaqueModel)
+    unbox(numba_type)(lambda typ, obj, c: NativeValue(c.context.get_dummy_value()))
 
 
 def compiled_overload(stub):

@@ -20,8 +20,9 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import types as nbtypes
 
-from .jit import kernel
+from .jit import ConstantType, compiled_overload, kernel, register_constant
 from .layout import NREF_ORDER, NREF_OUT
 from .mathfn import sincos
 from .validation import (
@@ -35,6 +36,48 @@ from .validation import (
 REF_HARMONIC = 0
 REF_PPOLY = 1
 REF_TABLE = 2
+
+
+class RefKind:
+    """A reference kind (REF_HARMONIC, REF_PPOLY, REF_TABLE) as a compile-time constant: the
+    engines compile only that kind's evaluation for it (a single run of the paper's
+    harmonic reference compiles neither the piecewise polynomial nor the table, ≈ 1.5 s of
+    a first run); an int kind compiles all three and branches."""
+
+    def __init__(self, kind: int) -> None:
+        self.kind = int(kind)
+
+
+class RefKindType(ConstantType):
+    """:class:`RefKind` in compiled code: ``value`` the kind."""
+
+
+register_constant(RefKind, RefKindType, "kind")
+
+
+def kind_constant(kinds: np.ndarray):
+    """A :class:`RefKind` if every run of ``kinds`` flies the same kind (their engines then
+    compile only it), else the array itself."""
+    k = np.unique(np.asarray(kinds))
+    return RefKind(int(k[0])) if k.size == 1 else kinds
+
+
+def kind_of_run(kinds, r):  # pragma: no cover - compiled only
+    """Run r's reference kind: ``kinds`` itself if it is a :class:`RefKind`, else kinds[r]."""
+    raise NotImplementedError("compiled code only")
+
+
+@compiled_overload(kind_of_run)
+def _kind_of_run(kinds, r):
+    if isinstance(kinds, RefKindType):
+        def one(kinds, r):
+            return kinds
+        return one
+    if isinstance(kinds, nbtypes.Array):
+        def each(kinds, r):
+            return kinds[r]
+        return each
+    return None
 
 
 @kernel(forceinline=True)
@@ -111,8 +154,9 @@ def _table_eval(rp, t, out) -> None:
 
 
 @kernel(inline=True)
-def reference_eval(kind: int, rp, t: float, out) -> None:
-    """Fill out[4, 5] with the reference and its derivatives at time t [s]."""
+def reference_eval_any(kind: int, rp, t: float, out) -> None:
+    """Fill out[4, 5] with the reference of an int ``kind`` and its derivatives at time t
+    [s] (every kind compiled, one taken)."""
     if kind == REF_HARMONIC:
         _harmonic_eval(rp, t, out)
     elif kind == REF_PPOLY:
@@ -121,8 +165,29 @@ def reference_eval(kind: int, rp, t: float, out) -> None:
         _table_eval(rp, t, out)
 
 
+def reference_eval(kind, rp, t: float, out) -> None:  # pragma: no cover - compiled only
+    """Fill out[4, 5] with the reference and its derivatives at time t [s]; ``kind`` an int
+    (:func:`reference_eval_any`) or a :class:`RefKind` (only that kind compiled)."""
+    raise NotImplementedError("compiled code only")
+
+
+@compiled_overload(reference_eval)
+def _reference_eval(kind, rp, t, out):
+    if isinstance(kind, RefKindType):
+        ev = {REF_HARMONIC: _harmonic_eval, REF_PPOLY: _ppoly_eval}.get(kind.value, _table_eval)
+
+        def one(kind, rp, t, out):
+            ev(rp, t, out)
+        return one
+    if isinstance(kind, nbtypes.Integer):
+        def any_kind(kind, rp, t, out):
+            reference_eval_any(kind, rp, t, out)
+        return any_kind
+    return None
+
+
 @kernel
-def reference_eval_call(kind: int, rp, t: float, out) -> None:
+def reference_eval_call(kind, rp, t: float, out) -> None:
     """:func:`reference_eval` as a real call: for the engines' cold paths (the initial
     state, a logged sample), where inlining it would only cost compile time."""
     reference_eval(kind, rp, t, out)
@@ -176,7 +241,7 @@ class Trajectory:
         out = np.empty((NREF_OUT, NREF_ORDER))
         # the engines' called copy (compiled for their cold paths anyway): an own compile
         # of reference_eval for this one call from Python cost ≈ 0.5 s of a first run
-        reference_eval_call(self._spec[0], self._spec[1], float(t), out)
+        reference_eval_call(RefKind(self._spec[0]), self._spec[1], float(t), out)
         return out
 
     def evaluate(self, t: float | Sequence[float] | np.ndarray) -> np.ndarray:
@@ -186,7 +251,7 @@ class Trajectory:
             return self.at(float(ts))
         out = np.empty((ts.size, NREF_OUT, NREF_ORDER))
         if self._spec is not None:
-            reference_eval_many(self._spec[0], self._spec[1], ts.ravel(), out)
+            reference_eval_many(RefKind(self._spec[0]), self._spec[1], ts.ravel(), out)
         else:
             for i, ti in enumerate(ts.ravel()):
                 out[i] = reference_at(self, ti)

@@ -21,7 +21,7 @@ from .analysis import NACC, new_stats
 from .closedloop import measurement
 from .controllers.user import CompiledController
 from .engines import _arrays, compiled_reference, controller_law
-from .engines.fixed_step import new_workspace, rk4_loop
+from .engines.fixed_step import rk4_loop, workspace_for
 from .layout import (
     NNZ,
     NPLANT,
@@ -34,6 +34,7 @@ from .layout import (
 )
 from .model.flown import Flown
 from .model.noise_inputs import refresh_noise
+from .references import RefKind
 from .simulation import InitialState, Scenario
 from .validation import ConfigError
 
@@ -98,7 +99,7 @@ class Simulator:
         self._law = controller_law(sc.controller)
         self._rk, self._RP = compiled_reference(sc)
         self._x0 = sc.initial_vector()
-        self._Wk, self._K, self._Rb = new_workspace(self._x0, self._P, self._C, self._RP)
+        self._Wk, self._K, self._Rb = workspace_for(self._x0, self._P, self._C, self._RP)
         self._Wk[:self._x0.shape[0]] = self._x0  # the state slot the observations read
         self._i = 0
         self._status = "running"
@@ -122,7 +123,8 @@ class Simulator:
         empty = np.zeros((0, 1))
         _, reason, _, i = rk4_loop(
             self._x0, self._i, self._i + sc.hold_steps, sc.dt, sc.n_steps, sc.hold_steps, 1,
-            self._pm, self._P, self._C, self._O, self._rk, self._RP, sc.limits, np.zeros(0),
+            self._pm, self._P, self._C, self._O, RefKind(self._rk), self._RP, sc.limits,
+            np.zeros(0),
             empty, empty, empty, empty, 0, sc.duration, np.zeros((0, NACC)), new_stats(),
             self._Wk, self._K, self._Rb, np.zeros(4), self._law,
             Flown.of(self._P, held=sc.hold_steps > 0))

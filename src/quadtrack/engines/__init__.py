@@ -19,9 +19,10 @@ from .. import _interrupt
 from ..analysis import NACC, new_stats
 from ..layout import STOP_INTERRUPT, STOP_NONE, STOP_RUNNING, STOP_STATUS
 from ..model.flown import Flown
+from ..references import RefKind
 from ..results import SimulationResult
 from .adaptive import adaptive_run
-from .fixed_step import log_rows, new_workspace, rk4_loop
+from .fixed_step import log_rows, rk4_loop, workspace_for
 
 #: RK4 steps per segment of a single run (≈ 0.1 s of compiled time): the latency of Ctrl-C.
 SEGMENT_STEPS = 200_000
@@ -74,9 +75,9 @@ def command_at(scenario, x0: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.
     rk, RP = compiled_reference(scenario)
     T, X = np.zeros(1), np.zeros((1, x0.shape[0]))
     U, UC, W = np.zeros((1, 4)), np.zeros((1, 4)), np.zeros((1, 4))
-    Wk, K, Rb = new_workspace(x0, P, C, RP)
+    Wk, K, Rb = workspace_for(x0, P, C, RP)
     rk4_loop(x0.copy(), 0, 0, scenario.dt, 0, scenario.hold_steps, 1, scenario.plant_code, P,
-             C, O, rk, RP, scenario.limits, T, X, U, UC, W, 0, scenario.duration,
+             C, O, RefKind(rk), RP, scenario.limits, T, X, U, UC, W, 0, scenario.duration,
              np.zeros((0, NACC)), new_stats(), Wk, K, Rb, np.zeros(4), law,
              Flown.of(P, held=scenario.hold_steps > 0))
     return UC[0], W[0]
@@ -141,7 +142,7 @@ def run_rk4(scenario, *, force: bool = False,
     T, X = np.zeros(rows), np.zeros((rows, x0.shape[0]))
     U, UC, W = np.zeros((rows, 4)), np.zeros((rows, 4)), np.zeros((rows, 4))
     acc, S = np.zeros((4, NACC)), new_stats()
-    Wk, K, Rb = new_workspace(x0, P, C, RP)
+    Wk, K, Rb = workspace_for(x0, P, C, RP)
     progress = np.zeros(4)
     flown = Flown.of(P, held=scenario.hold_steps > 0)
     stream = _Stream(sink, max(1, math.ceil((n // every + 1) / STREAM_KEEP_ROWS)),
@@ -151,7 +152,8 @@ def run_rk4(scenario, *, force: bool = False,
     with _interrupt.deferred():
         while reason == STOP_RUNNING:
             ilog, reason, _, i = rk4_loop(x0, i, i + SEGMENT_STEPS, scenario.dt, n,
-                                          scenario.hold_steps, every, pm, P, C, O, rk, RP,
+                                          scenario.hold_steps, every, pm, P, C, O,
+                                          RefKind(rk), RP,
                                           scenario.limits, T, X, U, UC, W,
                                           0 if stream else ilog, scenario.duration, acc, S,
                                           Wk, K, Rb, progress, law, flown)

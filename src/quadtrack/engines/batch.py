@@ -66,6 +66,7 @@ from ..layout import (
     STOP_STATUS,
 )
 from ..model.flown import Flown
+from ..references import kind_constant, kind_of_run
 from ..results import SimulationResult
 from ..validation import ConfigError
 from .fixed_step import new_workspace, rk4_loop
@@ -114,7 +115,8 @@ def batch_kernel(X0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
         # Literal[int](0) and compile a second time loop next to the single run's (9 s)
         zero = nsteps[r] - nsteps[r]
         _, rs, te, _ = rk4_loop(x0, zero, nsteps[r], dt[r], nsteps[r], hold_steps[r],
-                                log_every[r], plant_model[r], P[r], C[r], O[r], ref_kind[r],
+                                log_every[r], plant_model[r], P[r], C[r], O[r],
+                                kind_of_run(ref_kind, r),
                                 RP[r], lim, no_t, no_x, no_x, no_x, no_x, zero, t_final[r], acc_r,
                                 S_r, Wk, K, Rb, progress, law, flown)
         acc[r] = acc_r
@@ -192,7 +194,8 @@ def _run_chunk(arrs: dict[str, np.ndarray], law) -> tuple[np.ndarray, ...]:
     stats = np.empty((n, NSTAT))
     # load balance: numba's TBB layer (quadtrack._threads) steals work between threads
     batch_kernel(arrs["X0"], arrs["dt"], arrs["nsteps"], arrs["hold_steps"], arrs["log_every"],
-                 arrs["plant_model"], arrs["P"], arrs["C"], arrs["O"], arrs["ref_kind"],
+                 arrs["plant_model"], arrs["P"], arrs["C"], arrs["O"],
+                 kind_constant(arrs["ref_kind"]),
                  arrs["RP"], arrs["limits"], arrs["t_final"], reason, t_end, acc, stats, law,
                  Flown.union(arrs["P"], held=bool(np.any(arrs["hold_steps"] > 0))))
     return reason, t_end, acc, stats

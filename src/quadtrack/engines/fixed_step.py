@@ -90,16 +90,38 @@ def workspace_dims(x0, P, C, RP):
             nring)
 
 
+@kernel(inline=True)
+def workspace_length(n, npp, ncc, nrp, nring):
+    """Doubles of the RK4 workspace: 8 state-sized buffers (x, xn, xs, x_tick, K), 5
+    references of 4 × 5, 6 four-vectors, the parameter copies, then the models' buffers
+    (measurement, noise, delay ring): the layout :func:`workspace_views` reads."""
+    return 8 * n + 5 * 20 + 6 * 4 + npp + ncc + nrp + n + NNZ + nring
+
+
+@kernel(inline=True)
+def workspace_blocks(Wk, n):
+    """(K (4, n), Rb (5, 4, 5)): the 2-D and 3-D views of the workspace's stage derivatives
+    and references."""
+    return Wk[4 * n:8 * n].reshape((4, n)), Wk[8 * n:8 * n + 100].reshape((5, 4, 5))
+
+
 @kernel
 def new_workspace(x0, P, C, RP):
     """(Wk, K, Rb): a zeroed RK4 workspace for this run and its 2-D/3-D views
-    (see :func:`workspace_views`)."""
+    (see :func:`workspace_views`), made in compiled code (the batch kernel's runs)."""
     n, npp, ncc, nrp, nring = workspace_dims(x0, P, C, RP)
-    # 8 state-sized buffers (x, xn, xs, x_tick, K), 5 references of 4 × 5, 6 four-vectors,
-    # the parameter copies, then the models' buffers (measurement, noise, delay ring): the
-    # layout workspace_views reads
-    Wk = np.zeros(8 * n + 5 * 20 + 6 * 4 + npp + ncc + nrp + n + NNZ + nring)
-    return Wk, Wk[4 * n:8 * n].reshape((4, n)), Wk[8 * n:8 * n + 100].reshape((5, 4, 5))
+    Wk = np.zeros(workspace_length(n, npp, ncc, nrp, nring))
+    K, Rb = workspace_blocks(Wk, n)
+    return Wk, K, Rb
+
+
+def workspace_for(x0, P, C, RP):
+    """:func:`new_workspace` from Python: the same functions run by the interpreter, so a
+    single run does not compile an allocation (≈ 0.5 s of a first run)."""
+    dims = workspace_dims.py_func(x0, P, C, RP)
+    Wk = np.zeros(workspace_length.py_func(*dims))
+    K, Rb = workspace_blocks.py_func(Wk, dims[0])
+    return Wk, K, Rb
 
 
 @kernel(inline=True)

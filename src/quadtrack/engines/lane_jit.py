@@ -36,18 +36,15 @@ from numba import types as nbtypes
 from numba.core import cgutils, ir_utils
 from numba.core.registry import CPUDispatcher
 from numba.extending import (
-    NativeValue,
     intrinsic,
     models,
     overload,
     overload_attribute,
     register_model,
-    typeof_impl,
-    unbox,
 )
 
 from .. import mathfn
-from ..jit import FASTMATH, OVERLOADS
+from ..jit import FASTMATH, OVERLOADS, ConstantType, register_constant
 
 #: Lanes per group of a kernel without optional models: runs advancing in lockstep (8
 #: AVX-512 or 2 × 4 AVX2 doubles per instruction, unrolled four times).
@@ -99,28 +96,11 @@ class LaneRows:
         self.n = int(n)
 
 
-class _ConstantType(nbtypes.Type):
-    """numba type of a Python object that carries a compile-time constant ``value`` (in the
-    type's name, so numba compiles and caches one function per value); at run time the
-    argument is a dummy."""
-
-    def __init__(self, value) -> None:
-        self.value = value
-        super().__init__(name=f"{type(self).__name__.removesuffix('Type')}({value!r})")
-
-
-def _register_constant(cls: type, numba_type: type, attr: str) -> None:
-    """Type instances of ``cls`` as ``numba_type(obj.<attr>)``, passed as a dummy."""
-    typeof_impl.register(cls)(lambda val, c: numba_type(getattr(val, attr)))
-    register_model(numba_type)(models.OpaqueModel)
-    unbox(numba_type)(lambda typ, obj, c: NativeValue(c.context.get_dummy_value()))
-
-
-class LaneRowsType(_ConstantType):
+class LaneRowsType(ConstantType):
     """:class:`LaneRows` in compiled code: ``value`` the row count."""
 
 
-_register_constant(LaneRows, LaneRowsType, "n")
+register_constant(LaneRows, LaneRowsType, "n")
 
 
 class Lanes:
@@ -132,11 +112,11 @@ class Lanes:
         self.n = int(n)
 
 
-class LanesType(_ConstantType):
+class LanesType(ConstantType):
     """:class:`Lanes` in compiled code: ``value`` the lane count."""
 
 
-_register_constant(Lanes, LanesType, "n")
+register_constant(Lanes, LanesType, "n")
 
 
 def lane_count(lanes):  # pragma: no cover - compiled only
@@ -167,11 +147,11 @@ class LaneOptions:
         self.values = tuple(int(v) for v in values)
 
 
-class LaneOptionsType(_ConstantType):
+class LaneOptionsType(ConstantType):
     """:class:`LaneOptions` in compiled code: ``value`` the tuple of option values."""
 
 
-_register_constant(LaneOptions, LaneOptionsType, "values")
+register_constant(LaneOptions, LaneOptionsType, "values")
 
 
 @overload(operator.getitem, prefer_literal=True)
