@@ -239,8 +239,7 @@ class Trajectory:
         if self._spec is None:
             raise NotImplementedError("a custom Trajectory must implement at(t)")
         out = np.empty((NREF_OUT, NREF_ORDER))
-        # the engines' called copy (compiled for their cold paths anyway): an own compile
-        # of reference_eval for this one call from Python cost ≈ 0.5 s of a first run
+        # the engines' called copy (compiled for their cold paths anyway), for this kind only
         reference_eval_call(RefKind(self._spec[0]), self._spec[1], float(t), out)
         return out
 

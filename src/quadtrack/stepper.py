@@ -97,7 +97,8 @@ class Simulator:
         sc = self.scenario
         self._pm, self._P, self._C, self._O = _arrays(sc)
         self._law = controller_law(sc.controller)
-        self._rk, self._RP = compiled_reference(sc)
+        rk, self._RP = compiled_reference(sc)
+        self._kind = RefKind(rk)  # made once: the step passes it on every call
         self._x0 = sc.initial_vector()
         self._Wk, self._K, self._Rb = workspace_for(self._x0, self._P, self._C, self._RP)
         self._Wk[:self._x0.shape[0]] = self._x0  # the state slot the observations read
@@ -123,7 +124,7 @@ class Simulator:
         empty = np.zeros((0, 1))
         _, reason, _, i = rk4_loop(
             self._x0, self._i, self._i + sc.hold_steps, sc.dt, sc.n_steps, sc.hold_steps, 1,
-            self._pm, self._P, self._C, self._O, RefKind(self._rk), self._RP, sc.limits,
+            self._pm, self._P, self._C, self._O, self._kind, self._RP, sc.limits,
             np.zeros(0),
             empty, empty, empty, empty, 0, sc.duration, np.zeros((0, NACC)), new_stats(),
             self._Wk, self._K, self._Rb, np.zeros(4), self._law,

@@ -136,6 +136,7 @@ def run_rk4(scenario, *, force: bool = False,
     pm, P, C, O = _arrays(scenario)
     law = controller_law(scenario.controller)
     rk, RP = compiled_reference(scenario)
+    kind = RefKind(rk)  # once: every segment passes it
     n, every = scenario.n_steps, scenario.log_every
     x0 = scenario.initial_vector()
     rows = log_rows(min(n, SEGMENT_STEPS) if sink else n, every)
@@ -153,7 +154,7 @@ def run_rk4(scenario, *, force: bool = False,
         while reason == STOP_RUNNING:
             ilog, reason, _, i = rk4_loop(x0, i, i + SEGMENT_STEPS, scenario.dt, n,
                                           scenario.hold_steps, every, pm, P, C, O,
-                                          RefKind(rk), RP,
+                                          kind, RP,
                                           scenario.limits, T, X, U, UC, W,
                                           0 if stream else ilog, scenario.duration, acc, S,
                                           Wk, K, Rb, progress, law, flown)

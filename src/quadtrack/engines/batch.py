@@ -93,7 +93,8 @@ def batch_kernel(X0, dt, nsteps, hold_steps, log_every, plant_model, P, C, O, re
     """Run len(X0) closed loops in parallel (``prange``), writing per-run summaries.
 
     Inputs, one row per run: X0 (N, NX), dt, t_final (N,), nsteps, hold_steps,
-    log_every, plant_model, ref_kind (N,) int64, P (N, NVEH), C (N, nC), O (N, nO),
+    log_every, plant_model, ref_kind (N,) int64 (or one :class:`~quadtrack.references.RefKind`
+    when every run flies that kind: only it is compiled), P (N, NVEH), C (N, nC), O (N, nO),
     RP (N, nRP) (rows zero-padded), limits (N, 5). Outputs: reason, t_end (N,),
     acc (N, 4, NACC), stats (N, NSTAT) (initialised here). ``law``: the compiled law every
     run of the call flies (:mod:`quadtrack.controllers.registry`; a batch is run law by law).
