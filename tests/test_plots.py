@@ -273,6 +273,37 @@ def test_save_figures_writes_png_atomically(tmp_path, figures):
     assert sorted(os.listdir(tmp_path / "out")) == sorted(p.name for p in paths)
 
 
+def test_save_all_on_two_cores_writes_the_serial_bytes(tmp_path, monkeypatch):
+    if not plots._may_fork():
+        pytest.skip("no fork or a single CPU here: save_all saves in this process")
+    run = circle_run()
+
+    def save(where: str) -> None:  # fresh figures each time (a draw settles their layout)
+        figs = list(plots.paper_figures(run).values())[:4]
+        plots.save_all([(f, tmp_path / where / f"{i}.png") for i, f in enumerate(figs)])
+
+    save("two")
+    monkeypatch.setattr(plots, "_may_fork", lambda: False)
+    save("one")
+    for i in range(4):  # the child's figures (odd) and this process's alike
+        assert (tmp_path / "two" / f"{i}.png").read_bytes() == \
+            (tmp_path / "one" / f"{i}.png").read_bytes()
+    assert sorted(os.listdir(tmp_path / "two")) == [f"{i}.png" for i in range(4)]
+
+
+def test_save_all_child_failure_is_not_silent(tmp_path):
+    if not plots._may_fork():
+        pytest.skip("no fork or a single CPU here")
+    figs = list(plots.paper_figures(circle_run()).values())[:3]
+    (tmp_path / "file").write_text("not a directory")
+    good0, bad, good2 = tmp_path / "a.png", tmp_path / "file" / "b.png", tmp_path / "c.png"
+    # the child's figure (index 1) cannot be written: the parent tries it again and raises
+    with pytest.raises(OSError):
+        plots.save_all([(figs[0], good0), (figs[1], bad), (figs[2], good2)])
+    assert good0.read_bytes()[:8] == PNG_SIGNATURE and good2.read_bytes()[:8] == PNG_SIGNATURE
+    assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+
+
 @pytest.mark.parametrize("backend", [None, "svg"])
 def test_import_does_not_touch_backend(backend):
     env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}

@@ -161,10 +161,8 @@ def write_figures(result: SimulationResult, out: OutputDir) -> list[str]:
     figs = plots.run_figures(result)
     if result.info.get("reference", {}).get("type") == "paper":
         figs = {**plots.paper_figures(result), **figs}
-    names = []
-    for key, fig in figs.items():
-        names.append(f"{key}.png")
-        plots.save_figure(fig, out.file(f"{key}.png"))
+    names = [f"{key}.png" for key in figs]
+    plots.save_all([(fig, out.file(name)) for fig, name in zip(figs.values(), names, strict=True)])
     return names
 
 

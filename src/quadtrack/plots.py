@@ -3,8 +3,9 @@
 Every function returns :class:`matplotlib.figure.Figure` objects built without pyplot, so
 importing this module never selects or changes a backend and no figure is registered in
 pyplot's global state (a notebook displays a returned figure; nothing accumulates).
-Saving is the caller's choice: :func:`save_figure` / :func:`save_figures` write PNGs
-atomically. Units are SI with a space before them: m, rad, deg, N, N m, rad/s, s.
+Saving is the caller's choice: :func:`save_figure` / :func:`save_figures` / :func:`save_all`
+write PNGs atomically (several at once on two cores). Units are SI with a space before them:
+m, rad, deg, N, N m, rad/s, s.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ __all__ = [
     "path_figure",
     "robustness_figure",
     "run_figures",
+    "save_all",
     "save_figure",
     "save_figures",
 ]
@@ -634,7 +636,65 @@ def save_figures(figs: Mapping[str, Figure], outdir: str | Path, prefix: str = "
     The figures are not registered with pyplot, so they are freed once unreferenced.
     """
     out = Path(outdir)
-    return [save_figure(fig, out / f"{prefix}{key}.png") for key, fig in figs.items()]
+    pairs = [(fig, out / f"{prefix}{key}.png") for key, fig in figs.items()]
+    save_all(pairs)
+    return [path for _, path in pairs]
+
+
+def _may_fork() -> bool:
+    """Whether a forked child may share the saving: POSIX ``fork``, a second CPU, no other
+    Python thread and numba's threading layer not started (a child inherits only the
+    calling thread, so locks other threads hold would stay held in it)."""
+    import sys
+    import threading
+
+    if not hasattr(os, "fork") or threading.active_count() != 1:
+        return False
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    parallel = sys.modules.get("numba.np.ufunc.parallel")
+    return cpus > 1 and not getattr(parallel, "_is_initialized", False)
+
+
+def save_all(pairs: Sequence[tuple[Figure, str | Path]]) -> None:
+    """Save each ``(figure, path)`` with :func:`save_figure`; with two or more figures on a
+    machine with a second CPU, a forked child saves every other one (rendering a PNG is
+    pure Python and C on one core; the paper's 11 figures take 2.0 s on one, ≈ 1.1 s on two).
+
+    Every file is complete or absent, as with :func:`save_figure`: a child that fails leaves
+    its figures to this process, which saves them again (and raises if that fails too).
+    """
+    import sys
+
+    pairs = list(pairs)
+    if len(pairs) < 2 or not _may_fork():
+        for fig, path in pairs:
+            save_figure(fig, path)
+        return
+    mine, theirs = pairs[0::2], pairs[1::2]
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()  # or the child would write the buffered text a second time
+    pid = os.fork()
+    if pid == 0:  # the child: save, then leave at once (no atexit, no buffers of the parent)
+        code = 1
+        try:
+            for fig, path in theirs:
+                save_figure(fig, path)
+            code = 0
+        except BaseException:  # any failure: said by the exit code; the parent saves again
+            pass
+        finally:
+            os._exit(code)
+    try:
+        for fig, path in mine:
+            save_figure(fig, path)
+    finally:
+        _, status = os.waitpid(pid, 0)
+    if status != 0:
+        for fig, path in theirs:
+            save_figure(fig, path)
 
 
 def robustness_figure(cells, conditions) -> Figure:

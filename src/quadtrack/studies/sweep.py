@@ -351,13 +351,12 @@ def _read_chunk(path: Path):
 
 def write_study_figures(out_dir, df, ds, metric: str) -> list[str]:
     """The study's figures (:func:`~quadtrack.studies.figures.study_figures`) as PNGs."""
-    from ..plots import save_figure
+    from ..plots import save_all
     from .figures import study_figures
 
-    names = []
-    for key, fig in study_figures(df, ds, metric).items():
-        save_figure(fig, out_dir.file(f"{key}.png"))
-        names.append(f"{key}.png")
+    figs = study_figures(df, ds, metric)
+    names = [f"{key}.png" for key in figs]
+    save_all([(fig, out_dir.file(name)) for fig, name in zip(figs.values(), names, strict=True)])
     return names
 
 
