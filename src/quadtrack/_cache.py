@@ -15,7 +15,8 @@ this package, placed first in numba's list): importing quadtrack leaves the cach
 own ``@njit(cache=True)`` functions, and numba's global ``NUMBA_CACHE_DIR``, alone. On
 those caches two guards (:func:`_install_guards`): an engine kernel embedding a law from a
 namespace that is no importable module is not saved, and an entry that cannot be loaded is
-said on stderr and compiled again.
+said on stderr and compiled again. A miss is also where a first compile is shared with a
+helper process on the second core (:mod:`quadtrack._prefetch`).
 """
 
 from __future__ import annotations
@@ -157,9 +158,7 @@ def _install_guards(caching) -> None:
         envs = [cres.environment, *(find() if find is not None else ())]
         return all(e is None or _rebuildable(e) for e in envs)
 
-    def load_overload(self, sig, target_context):
-        if not getattr(self._impl.locator, "quadtrack_cache", False):
-            return load(self, sig, target_context)
+    def guarded_load(self, sig, target_context):
         try:
             return load(self, sig, target_context)
         except Exception as exc:  # any failure to load is a cache miss
@@ -170,12 +169,27 @@ def _install_guards(caching) -> None:
                   flush=True)
             return None
 
+    def load_overload(self, sig, target_context):
+        if not getattr(self._impl.locator, "quadtrack_cache", False):
+            return load(self, sig, target_context)
+        cres = guarded_load(self, sig, target_context)
+        if cres is None:  # a miss: compile on both cores where a plan says how
+            from numba.core.targetconfig import ConfigStack
+
+            from . import _prefetch
+
+            if not len(ConfigStack()):
+                _prefetch.on_top_level_miss(self, sig)
+            elif _prefetch.await_callee(self, sig):
+                cres = guarded_load(self, sig, target_context)
+        return cres
+
     check_cachable.quadtrack_guard = True
     impl.check_cachable = check_cachable
     cache.load_overload = load_overload
 
 
-NOTICE = ("quadtrack: compiling the simulator for this scenario (first run only: ≈ 15 s for "
+NOTICE = ("quadtrack: compiling the simulator for this scenario (first run only: ≈ 10 s for "
           "a run, up to minutes for a batch kernel with every model; once per control law "
           "and set of models) ...")
 

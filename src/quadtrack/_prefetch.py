@@ -1,0 +1,286 @@
+"""A first compile on both cores: a helper process compiles part of a kernel's callees.
+
+numba compiles one function at a time on one core, and a kernel's callees are compiled
+inside its type inference (each callee's return type is needed to go on). The time loop
+of a run spends about a third of its first compile on the control law alone. When a
+quadtrack kernel is about to be compiled (a cache miss of a top-level compile) and
+:data:`PLAN_FILE` lists its direct callees for that signature, the largest of them go to a
+helper process (``python -m quadtrack._prefetch``) that compiles them with the kernel's
+own flags into the shared cache, while this process compiles the others; when the
+kernel's typing reaches a callee the helper has, it waits for the helper's word and loads
+the callee from the cache.
+
+What each process compiles is fixed by the plan, never by who is faster, so the machine
+code does not depend on timing: the helper compiles its callees and everything under them
+from scratch (it loads nothing from the cache) and saves only those callees, whose cached
+code embeds what they call. A stale plan (a changed signature) only costs the helper's
+work: this process compiles what it was not given. ``QUADTRACK_PREFETCH=0`` turns the
+helper off; it is not used on a single CPU or when the cache directory is not writable.
+
+The plan is written by ``scripts/gen_compile_plans.py`` (checked by the tests), one entry
+per packaged scenario structure it lists: a kernel's signature and its direct callees with
+their signatures and compile times.
+"""
+
+from __future__ import annotations
+
+import atexit
+import base64
+import contextlib
+import importlib
+import json
+import os
+import pickle
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+PLAN_FILE = PACKAGE_DIR / "compile_plans.json"
+#: The helper pays its start (a Python with numba and quadtrack imported) before it
+#: compiles; the split gives it callees worth about this much less than this process.
+HELPER_START_S = 0.4
+
+
+def func_key(py_func) -> str:
+    """``module:qualname`` of a compiled function's Python function."""
+    return f"{py_func.__module__}:{py_func.__qualname__}"
+
+
+def sig_key(sig) -> str:
+    """The argument types of a signature (a tuple or a numba Signature) as text."""
+    from numba.core import sigutils
+
+    args, _ = sigutils.normalize_signature(sig)
+    return repr(tuple(args))
+
+
+def _enabled() -> bool:
+    if os.environ.get("QUADTRACK_PREFETCH", "1").strip() in ("0", "false", "no", "off"):
+        return False
+    try:
+        return len(os.sched_getaffinity(0)) > 1
+    except (AttributeError, OSError):
+        return (os.cpu_count() or 1) > 1
+
+
+_plans: list[dict | None] = []
+
+
+def _load_plans() -> dict:
+    if not _plans:
+        try:
+            data = json.loads(PLAN_FILE.read_text())
+            import numba
+
+            ok = data.get("numba") == numba.__version__
+            _plans.append(data["plans"] if ok else {})
+        except (OSError, ValueError, KeyError):
+            _plans.append({})
+    return _plans[0] or {}
+
+
+def top_flags(dispatcher):
+    """The flags a top-level compile of ``dispatcher`` pushes on numba's ConfigStack (the
+    ones its callees inherit: ``nrt``, ``forceinline``, ``fastmath``, ``error_model``)."""
+    from numba.core import compiler
+
+    flags = compiler.Flags()
+    dispatcher.targetdescr.options.parse_as_flags(flags, dispatcher.targetoptions)
+    return flags
+
+
+def _resolve(key: str):
+    """The dispatcher named ``module:qualname``."""
+    module, qualname = key.split(":")
+    obj = importlib.import_module(module)
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def split(callees: list[dict]) -> tuple[list[dict], list[dict]]:
+    """(helper's, this process's) callees, each in the kernel's order: the largest first to
+    whichever process has less to do, the helper counted from its start-up
+    (:data:`HELPER_START_S`)."""
+    load = {"helper": HELPER_START_S, "here": 0.0}
+    where = {}
+    for i in sorted(range(len(callees)), key=lambda i: -callees[i]["seconds"]):
+        side = min(load, key=load.__getitem__)
+        where[i] = side
+        load[side] += callees[i]["seconds"]
+    return ([c for i, c in enumerate(callees) if where[i] == "helper"],
+            [c for i, c in enumerate(callees) if where[i] == "here"])
+
+
+class _Helper:
+    """The helper process and what it has said."""
+
+    def __init__(self, top: str, entries: list[dict]) -> None:
+        self.pending = {(e["func"], e["sig"]): i for i, e in enumerate(entries)}
+        self.done: dict[int, bool] = {}
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+            [str(PACKAGE_DIR.parent), *filter(None, [os.environ.get("PYTHONPATH")])]))
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "quadtrack._prefetch"], stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, text=True)
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(json.dumps({"top": top, "entries": entries}))
+        self.proc.stdin.close()
+
+    def wait_for(self, index: int) -> bool:
+        """Block until the helper says entry ``index`` is compiled (True) or failed, or it
+        exits; returns whether it is in the cache."""
+        out = self.proc.stdout
+        while index not in self.done and out is not None:
+            line = out.readline()
+            if not line:
+                break
+            word, _, i = line.strip().partition(" ")
+            if i.isdigit():
+                self.done[int(i)] = word == "ok"
+        return self.done.get(index, False)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        with contextlib.suppress(Exception):
+            self.proc.wait(timeout=10)
+
+
+_helpers: list[_Helper] = []
+_local_depth = [0]
+
+
+def on_top_level_miss(cache, sig) -> None:
+    """Called by quadtrack's cache when a top-level compile misses: start the helper and
+    compile this process's share of the planned callees (nothing without a plan)."""
+    if _local_depth[0] or not _enabled():
+        return
+    fkey = func_key(cache._py_func)
+    plan = _load_plans().get(f"{fkey}{sig_key(sig)}")
+    if not plan:
+        return
+    from numba.core.targetconfig import ConfigStack
+
+    theirs, mine = split(plan)
+    if not theirs:  # too little to share
+        return
+    try:
+        _helpers.append(_Helper(fkey, theirs))
+    except OSError:
+        return
+    dispatcher = _resolve(fkey)
+    flags = top_flags(dispatcher)
+    _local_depth[0] += 1
+    try:
+        for e in mine:
+            with contextlib.suppress(Exception), ConfigStack().enter(flags.copy()):
+                # any failure here is met again, and reported, by the kernel's own compile
+                _resolve(e["func"]).compile(_unpickle(e["types"]))
+    finally:
+        _local_depth[0] -= 1
+
+
+def await_callee(cache, sig) -> bool:
+    """Whether a callee that missed the cache is the helper's: then wait for it and return
+    True if it is now in the cache."""
+    if not _helpers:
+        return False
+    key = (func_key(cache._py_func), sig_key(sig))
+    for h in _helpers:
+        if key in h.pending:
+            return h.wait_for(h.pending[key])
+    return False
+
+
+def close_helpers() -> None:
+    """Stop the helpers (done or not: what they saved stays valid)."""
+    while _helpers:
+        _helpers.pop().close()
+
+
+atexit.register(close_helpers)
+
+
+def _pickle(args) -> str:
+    return base64.b64encode(pickle.dumps(tuple(args))).decode()
+
+
+def _unpickle(text: str):
+    return pickle.loads(base64.b64decode(text))
+
+
+# --- recording a plan ----------------------------------------------------------------
+
+@contextlib.contextmanager
+def recording():
+    """Inside the block, record every top-level compile of a quadtrack function and its
+    direct quadtrack callees: yields the dict ``{top key: [callee, ...]}`` it fills."""
+    from numba.core import event
+
+    plans: dict[str, list[dict]] = {}
+    stack: list[tuple[str, float, list]] = []
+
+    class Recorder(event.Listener):
+        def on_start(self, ev) -> None:
+            f = ev.data["dispatcher"].py_func
+            entry = {"func": func_key(f), "sig": sig_key(ev.data["args"]),
+                     "types": _pickle(ev.data["args"])}
+            stack.append((entry, time.perf_counter(), []))
+
+        def on_end(self, ev) -> None:
+            entry, t0, callees = stack.pop()
+            entry["seconds"] = round(time.perf_counter() - t0, 3)
+            ours = entry["func"].startswith("quadtrack.")
+            if stack and ours:
+                stack[-1][2].append(entry)
+            elif not stack and ours and callees:
+                plans[f"{entry['func']}{entry['sig']}"] = callees
+
+    with event.install_listener("numba:compile", Recorder()):
+        yield plans
+
+
+# --- the helper process ------------------------------------------------------------
+
+def _helper_main() -> int:
+    """Compile the entries read from stdin under the top-level kernel's flags; say
+    ``ok i`` / ``fail i`` for each on stdout. Nothing is loaded from the cache and only
+    the entries themselves are saved (see the module docstring)."""
+    request = json.loads(sys.stdin.read())
+    from numba.core import caching
+    from numba.core.targetconfig import ConfigStack
+
+    import quadtrack  # noqa: F401 - configures the cache directory
+
+    current: list = [None]
+    save = caching.Cache.save_overload
+
+    def load_overload(self, sig, target_context):
+        return None
+
+    def save_overload(self, sig, data):
+        if getattr(self, "_py_func", None) is current[0]:
+            save(self, sig, data)
+
+    caching.Cache.load_overload = load_overload
+    caching.Cache.save_overload = save_overload
+    flags = top_flags(_resolve(request["top"]))
+    for i, e in enumerate(request["entries"]):
+        word = "fail"
+        try:
+            disp = _resolve(e["func"])
+            current[0] = disp.py_func
+            with ConfigStack().enter(flags.copy()):
+                disp.compile(_unpickle(e["types"]))
+            word = "ok"
+        except Exception:  # the main process compiles it, and reports the error
+            pass
+        print(f"{word} {i}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_helper_main())

@@ -1,0 +1,115 @@
+"""A first compile on both cores (quadtrack._prefetch): the same machine code, less waiting."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadtrack import _prefetch
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_RUN = r"""
+import json, sys
+import numpy as np
+from numba.core import event
+import quadtrack as qt
+from quadtrack.engines import run_rk4
+compiled = []
+class L(event.Listener):
+    def on_start(self, ev):
+        compiled.append(_f(ev.data["dispatcher"].py_func))
+    def on_end(self, ev):
+        pass
+def _f(f):
+    return f"{f.__module__}:{f.__qualname__}"
+with event.install_listener("numba:compile", L()):
+    r = run_rk4(qt.load_scenario("paper").with_(duration=float(sys.argv[2])))
+np.savez(sys.argv[1], x=np.asarray(r.x), omega=np.asarray(r.omega))
+print(json.dumps(compiled))
+"""
+
+
+def _cold_run(tmp_path: Path, name: str, prefetch: bool) -> tuple[dict, list[str]]:
+    env = dict(os.environ, QUADTRACK_NUMBA_CACHE=str(tmp_path / f"cache_{name}"),
+               QUADTRACK_PREFETCH="1" if prefetch else "0")
+    out = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path / f"{name}.npz"), "3.0"],
+                         env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    data = np.load(tmp_path / f"{name}.npz")
+    return {k: data[k] for k in data.files}, json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _plan() -> tuple[str, list[dict]]:
+    plans = json.loads(_prefetch.PLAN_FILE.read_text())["plans"]
+    (key,) = [k for k in plans if k.startswith("quadtrack.engines.fixed_step:rk4_loop(")]
+    return key, plans[key]
+
+
+@pytest.mark.skipif(not _prefetch._enabled(), reason="one CPU: no helper")
+def test_the_helper_compiles_its_share_and_the_run_is_bit_identical(tmp_path):
+    """A cold paper run with the helper: the helper's callees are not compiled here (they
+    come from the cache it filled) and the trajectory is bit for bit the serial one's."""
+    helper, here = _prefetch.split(_plan()[1])
+    assert helper and here
+    par, compiled_par = _cold_run(tmp_path, "par", prefetch=True)
+    ser, compiled_ser = _cold_run(tmp_path, "ser", prefetch=False)
+    for e in helper:
+        assert e["func"] in compiled_ser
+        assert e["func"] not in compiled_par, e["func"]
+    for e in here:
+        assert e["func"] in compiled_par
+    for k in ser:
+        assert np.array_equal(par[k], ser[k]), k
+
+
+def test_the_plan_is_up_to_date():
+    """The packaged plan lists the callees a cold paper run compiles today (names and
+    signatures: a change of the time loop or the law must regenerate it)."""
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "gen_compile_plans.py"),
+                          "--check"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr + out.stdout
+
+
+def test_split_balances_and_keeps_the_kernels_order():
+    callees = [{"func": f"m:f{i}", "seconds": s} for i, s in enumerate([0.1, 2.0, 0.3, 0.4,
+                                                                         0.05, 0.6])]
+    helper, here = _prefetch.split(callees)
+    assert sorted(c["func"] for c in helper + here) == sorted(c["func"] for c in callees)
+    for part in (helper, here):  # each in the kernel's order
+        idx = [callees.index(c) for c in part]
+        assert idx == sorted(idx)
+    load_h = _prefetch.HELPER_START_S + sum(c["seconds"] for c in helper)
+    load_m = sum(c["seconds"] for c in here)
+    assert abs(load_h - load_m) <= max(c["seconds"] for c in callees)
+    # a single small callee is not worth a helper: this process keeps it
+    assert _prefetch.split([{"func": "m:g", "seconds": 0.3}]) == \
+        ([], [{"func": "m:g", "seconds": 0.3}])
+
+
+def test_a_helper_that_cannot_compile_says_so_and_one_that_dies_is_not_waited_for():
+    bogus = {"func": "quadtrack.no_such_module:f", "sig": "()", "types": "",
+             "seconds": 1.0}
+    ok_top = "quadtrack.engines.fixed_step:rk4_loop"
+    h = _prefetch._Helper(ok_top, [bogus])
+    try:
+        assert h.wait_for(0) is False       # it answered "fail 0"
+        assert h.done == {0: False}
+    finally:
+        h.close()
+    h = _prefetch._Helper(ok_top, [bogus])
+    h.proc.kill()
+    h.proc.wait()
+    assert h.wait_for(0) is False           # no answer: not in the cache, compile here
+    h.close()
+
+
+def test_the_helper_can_be_turned_off(monkeypatch):
+    monkeypatch.setenv("QUADTRACK_PREFETCH", "0")
+    assert not _prefetch._enabled()
