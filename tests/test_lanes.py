@@ -184,6 +184,22 @@ def test_lanes_fewer_runs_than_lanes_and_auto():
     np.testing.assert_allclose(m1, m2, rtol=1e-12, atol=1e-15)
 
 
+def test_a_lane_batch_does_not_compile_the_scalar_batch_kernel(monkeypatch):
+    """A batch all of whose runs fly on lanes prepares only the lane kernel (the scalar
+    kernel's zero-step probe compiled it too: ≈ 25 s of a cold lane batch for nothing)."""
+    from quadtrack.engines import batch
+
+    probes = []
+    real = batch._compile_law
+    monkeypatch.setattr(batch, "_compile_law", lambda arrs, law: (probes.append(law.key),
+                                                                   real(arrs, law)))
+    runs = _jitter(load_scenario("paper"), 3, 9, duration=1.0)
+    run_batch(runs, engine="lanes")
+    assert probes == []
+    run_batch(runs, engine="scalar")
+    assert len(probes) == 1
+
+
 def test_engine_is_checked():
     with pytest.raises(ConfigError, match="engine must be one of auto, lanes, scalar"):
         run_batch([load_scenario("paper")], engine="gpu")

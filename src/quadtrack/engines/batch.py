@@ -504,8 +504,8 @@ def run_batch(scenarios: Sequence, *, keep_series: Sequence[int] = (), progress:
                             if kind == "lanes" and not lanes_supported(laws[key], key[1], arrs):
                                 kind = "scalar"
                                 kkey = (*key, kind)
-                            if kkey not in ready:
-                                _compile_law(arrs, laws[key])
+                            if kind == "scalar" and kkey not in ready:  # (lanes: compiled
+                                _compile_law(arrs, laws[key])  # by lanes_supported above)
                             res.compile_time_s += time.perf_counter() - t_c
                             ready.add(kkey)
                             if bar is not None:
