@@ -20,8 +20,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAN = ROOT / "src" / "quadtrack" / "compile_plans.json"
-#: Scenarios whose first compile is planned: the paper's experiment (``quadtrack reproduce``).
-SCENARIOS = ("paper",)
+#: Scenarios whose first compile is planned: the paper's experiment (``quadtrack reproduce``;
+#: its time loop is also that of rigid, circle_rigid and rigid_all) and Dryden turbulence.
+SCENARIOS = ("paper", "gusts_dryden")
 
 _CODE = r"""
 import json, sys

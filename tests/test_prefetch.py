@@ -21,10 +21,13 @@ import numpy as np
 from numba.core import event
 import quadtrack as qt
 from quadtrack.engines import run_rk4
-compiled = []
+from quadtrack._prefetch import sig_key
+compiled, loops = [], []
 class L(event.Listener):
     def on_start(self, ev):
         compiled.append(_f(ev.data["dispatcher"].py_func))
+        if compiled[-1].endswith(":rk4_loop"):
+            loops.append(compiled[-1] + sig_key(ev.data["args"]))
     def on_end(self, ev):
         pass
 def _f(f):
@@ -32,34 +35,31 @@ def _f(f):
 with event.install_listener("numba:compile", L()):
     r = run_rk4(qt.load_scenario("paper").with_(duration=float(sys.argv[2])))
 np.savez(sys.argv[1], x=np.asarray(r.x), omega=np.asarray(r.omega))
-print(json.dumps(compiled))
+print(json.dumps([compiled, loops]))
 """
 
 
-def _cold_run(tmp_path: Path, name: str, prefetch: bool) -> tuple[dict, list[str]]:
+def _cold_run(tmp_path: Path, name: str, prefetch: bool
+              ) -> tuple[dict, list[str], list[str]]:
     env = dict(os.environ, QUADTRACK_NUMBA_CACHE=str(tmp_path / f"cache_{name}"),
                QUADTRACK_PREFETCH="1" if prefetch else "0")
     out = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path / f"{name}.npz"), "3.0"],
                          env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     data = np.load(tmp_path / f"{name}.npz")
-    return {k: data[k] for k in data.files}, json.loads(out.stdout.strip().splitlines()[-1])
-
-
-def _plan() -> tuple[str, list[dict]]:
-    plans = json.loads(_prefetch.PLAN_FILE.read_text())["plans"]
-    (key,) = [k for k in plans if k.startswith("quadtrack.engines.fixed_step:rk4_loop(")]
-    return key, plans[key]
+    compiled, loops = json.loads(out.stdout.strip().splitlines()[-1])
+    return {k: data[k] for k in data.files}, compiled, loops
 
 
 @pytest.mark.skipif(not _prefetch._enabled(), reason="one CPU: no helper")
 def test_the_helper_compiles_its_share_and_the_run_is_bit_identical(tmp_path):
     """A cold paper run with the helper: the helper's callees are not compiled here (they
     come from the cache it filled) and the trajectory is bit for bit the serial one's."""
-    helper, here = _prefetch.split(_plan()[1])
+    par, compiled_par, loops = _cold_run(tmp_path, "par", prefetch=True)
+    ser, compiled_ser, _ = _cold_run(tmp_path, "ser", prefetch=False)
+    (loop,) = loops  # the time loop's signature: its plan
+    helper, here = _prefetch.split(json.loads(_prefetch.PLAN_FILE.read_text())["plans"][loop])
     assert helper and here
-    par, compiled_par = _cold_run(tmp_path, "par", prefetch=True)
-    ser, compiled_ser = _cold_run(tmp_path, "ser", prefetch=False)
     for e in helper:
         assert e["func"] in compiled_ser
         assert e["func"] not in compiled_par, e["func"]
