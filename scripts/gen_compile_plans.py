@@ -20,17 +20,24 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAN = ROOT / "src" / "quadtrack" / "compile_plans.json"
-#: Scenarios whose first compile is planned: the paper's experiment (``quadtrack reproduce``;
-#: its time loop is also that of rigid, circle_rigid and rigid_all) and Dryden turbulence.
-SCENARIOS = ("paper", "gusts_dryden")
+#: What is planned: the first run of the paper's experiment (``quadtrack reproduce``; its
+#: time loop is also that of rigid, circle_rigid and rigid_all and of their scalar batches)
+#: and of Dryden turbulence, and the paper's lane batch ("name@lanes": a batch of it on the
+#: lane engine).
+SCENARIOS = ("paper", "gusts_dryden", "paper@lanes")
 
 _CODE = r"""
 import json, sys
 import quadtrack as qt
 from quadtrack import _prefetch
-from quadtrack.engines import run_rk4
+from quadtrack.engines import run_batch, run_rk4
+name, _, engine = sys.argv[1].partition("@")
+s = qt.load_scenario(name)
 with _prefetch.recording() as plans:
-    run_rk4(qt.load_scenario(sys.argv[1]))
+    if engine:
+        run_batch([s, s], engine=engine)
+    else:
+        run_rk4(s)
 print(json.dumps(plans))
 """
 

@@ -78,8 +78,8 @@ def test_the_plan_is_up_to_date():
 
 
 def test_split_balances_and_keeps_the_kernels_order():
-    callees = [{"func": f"m:f{i}", "seconds": s} for i, s in enumerate([0.1, 2.0, 0.3, 0.4,
-                                                                         0.05, 0.6])]
+    callees = [{"func": f"m:f{i}", "sig": "()", "seconds": s}
+               for i, s in enumerate([0.1, 2.0, 0.3, 0.4, 0.05, 0.6])]
     helper, here = _prefetch.split(callees)
     assert sorted(c["func"] for c in helper + here) == sorted(c["func"] for c in callees)
     for part in (helper, here):  # each in the kernel's order
@@ -89,21 +89,26 @@ def test_split_balances_and_keeps_the_kernels_order():
     load_m = sum(c["seconds"] for c in here)
     assert abs(load_h - load_m) <= max(c["seconds"] for c in callees)
     # a single small callee is not worth a helper: this process keeps it
-    assert _prefetch.split([{"func": "m:g", "seconds": 0.3}]) == \
-        ([], [{"func": "m:g", "seconds": 0.3}])
+    g = {"func": "m:g", "sig": "()", "seconds": 0.3}
+    assert _prefetch.split([g]) == ([], [g])
+    # a callee with a plan of its own is in neither share (split at its own level)
+    helper, here = _prefetch.split(callees, planned={"m:f1()"})
+    assert callees[1] not in helper + here and len(helper + here) == len(callees) - 1
 
 
 def test_a_helper_that_cannot_compile_says_so_and_one_that_dies_is_not_waited_for():
     bogus = {"func": "quadtrack.no_such_module:f", "sig": "()", "types": "",
              "seconds": 1.0}
-    ok_top = "quadtrack.engines.fixed_step:rk4_loop"
-    h = _prefetch._Helper(ok_top, [bogus])
+    from quadtrack.engines.fixed_step import rk4_loop
+
+    flags = _prefetch.top_flags(rk4_loop)
+    h = _prefetch._Helper(flags, [bogus])
     try:
         assert h.wait_for(0) is False       # it answered "fail 0"
         assert h.done == {0: False}
     finally:
         h.close()
-    h = _prefetch._Helper(ok_top, [bogus])
+    h = _prefetch._Helper(flags, [bogus])
     h.proc.kill()
     h.proc.wait()
     assert h.wait_for(0) is False           # no answer: not in the cache, compile here

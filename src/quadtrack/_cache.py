@@ -174,14 +174,12 @@ def _install_guards(caching) -> None:
             return load(self, sig, target_context)
         cres = guarded_load(self, sig, target_context)
         if cres is None:  # a miss: compile on both cores where a plan says how
-            from numba.core.targetconfig import ConfigStack
-
             from . import _prefetch
 
-            if not len(ConfigStack()):
-                _prefetch.on_top_level_miss(self, sig)
-            elif _prefetch.await_callee(self, sig):
+            if _prefetch.await_callee(self, sig):
                 cres = guarded_load(self, sig, target_context)
+            else:
+                _prefetch.on_miss(self, sig)
         return cres
 
     check_cachable.quadtrack_guard = True

@@ -3,12 +3,13 @@
 numba compiles one function at a time on one core, and a kernel's callees are compiled
 inside its type inference (each callee's return type is needed to go on). The time loop
 of a run spends about a third of its first compile on the control law alone. When a
-quadtrack kernel is about to be compiled (a cache miss of a top-level compile) and
-:data:`PLAN_FILE` lists its direct callees for that signature, the largest of them go to a
-helper process (``python -m quadtrack._prefetch``) that compiles them with the kernel's
-own flags into the shared cache, while this process compiles the others; when the
-kernel's typing reaches a callee the helper has, it waits for the helper's word and loads
-the callee from the cache.
+quadtrack kernel is about to be compiled (a cache miss, called from Python or from another
+kernel: the batch kernels call the single run's time loop) and :data:`PLAN_FILE` lists its
+direct callees for that signature, part of them go to a helper process
+(``python -m quadtrack._prefetch``) that compiles them with the flags the kernel's own
+compile passes down (the ones numba's callees inherit) into the shared cache, while this
+process compiles the others; when the kernel's typing reaches a callee the helper has, it
+waits for the helper's word and loads the callee from the cache.
 
 What each process compiles is fixed by the plan, never by who is faster, so the machine
 code does not depend on timing: the helper compiles its callees and everything under them
@@ -17,9 +18,11 @@ code embeds what they call. A stale plan (a changed signature) only costs the he
 work: this process compiles what it was not given. ``QUADTRACK_PREFETCH=0`` turns the
 helper off; it is not used on a single CPU or when the cache directory is not writable.
 
-The plan is written by ``scripts/gen_compile_plans.py`` (checked by the tests), one entry
-per packaged scenario structure it lists: a kernel's signature and its direct callees with
-their signatures and compile times.
+The plan is written by ``scripts/gen_compile_plans.py`` (checked by the tests) from the
+packaged scenarios it lists: for each kernel whose direct callees take at least
+:data:`MIN_PLAN_S` to compile, its signature and those callees with their signatures and
+compile times. A callee with a plan of its own is split at its own level (neither given to
+the helper nor compiled ahead: the batch kernels' time loop, the lane loop).
 """
 
 from __future__ import annotations
@@ -41,6 +44,8 @@ PLAN_FILE = PACKAGE_DIR / "compile_plans.json"
 #: The helper pays its start (a Python with numba and quadtrack imported) before it
 #: compiles; the split gives it callees worth about this much less than this process.
 HELPER_START_S = 0.4
+#: A kernel whose callees compile in less than this is not worth a helper: no plan.
+MIN_PLAN_S = 1.0
 
 
 def func_key(py_func) -> str:
@@ -82,8 +87,9 @@ def _load_plans() -> dict:
 
 
 def top_flags(dispatcher):
-    """The flags a top-level compile of ``dispatcher`` pushes on numba's ConfigStack (the
-    ones its callees inherit: ``nrt``, ``forceinline``, ``fastmath``, ``error_model``)."""
+    """The flags a compile of ``dispatcher`` pushes on numba's ConfigStack for its callees
+    (``nrt``, ``forceinline``, ``fastmath``, ``error_model`` inherited from the caller on
+    the stack now, when its own options leave them unset)."""
     from numba.core import compiler
 
     flags = compiler.Flags()
@@ -100,24 +106,26 @@ def _resolve(key: str):
     return obj
 
 
-def split(callees: list[dict]) -> tuple[list[dict], list[dict]]:
+def split(callees: list[dict], planned=frozenset()) -> tuple[list[dict], list[dict]]:
     """(helper's, this process's) callees, each in the kernel's order: the largest first to
     whichever process has less to do, the helper counted from its start-up
-    (:data:`HELPER_START_S`)."""
+    (:data:`HELPER_START_S`). Callees whose key is in ``planned`` (they have plans of their
+    own) are in neither: the kernel's typing compiles them, split at their level."""
     load = {"helper": HELPER_START_S, "here": 0.0}
     where = {}
-    for i in sorted(range(len(callees)), key=lambda i: -callees[i]["seconds"]):
+    own = [i for i, c in enumerate(callees) if f"{c['func']}{c['sig']}" not in planned]
+    for i in sorted(own, key=lambda i: -callees[i]["seconds"]):
         side = min(load, key=load.__getitem__)
         where[i] = side
         load[side] += callees[i]["seconds"]
-    return ([c for i, c in enumerate(callees) if where[i] == "helper"],
-            [c for i, c in enumerate(callees) if where[i] == "here"])
+    return ([c for i, c in enumerate(callees) if where.get(i) == "helper"],
+            [c for i, c in enumerate(callees) if where.get(i) == "here"])
 
 
 class _Helper:
     """The helper process and what it has said."""
 
-    def __init__(self, top: str, entries: list[dict]) -> None:
+    def __init__(self, flags, entries: list[dict]) -> None:
         self.pending = {(e["func"], e["sig"]): i for i, e in enumerate(entries)}
         self.done: dict[int, bool] = {}
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
@@ -126,7 +134,7 @@ class _Helper:
             [sys.executable, "-m", "quadtrack._prefetch"], stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, text=True)
         assert self.proc.stdin is not None
-        self.proc.stdin.write(json.dumps({"top": top, "entries": entries}))
+        self.proc.stdin.write(json.dumps({"flags": _pickle(flags), "entries": entries}))
         self.proc.stdin.close()
 
     def wait_for(self, index: int) -> bool:
@@ -142,6 +150,9 @@ class _Helper:
                 self.done[int(i)] = word == "ok"
         return self.done.get(index, False)
 
+    def running(self) -> bool:
+        return self.proc.poll() is None and len(self.done) < len(self.pending)
+
     def close(self) -> None:
         if self.proc.poll() is None:
             self.proc.kill()
@@ -153,26 +164,30 @@ _helpers: list[_Helper] = []
 _local_depth = [0]
 
 
-def on_top_level_miss(cache, sig) -> None:
-    """Called by quadtrack's cache when a top-level compile misses: start the helper and
-    compile this process's share of the planned callees (nothing without a plan)."""
-    if _local_depth[0] or not _enabled():
+def on_miss(cache, sig) -> None:
+    """Called by quadtrack's cache when a kernel misses it, before numba compiles it: with
+    a plan for it, start the helper on its share and compile this process's share now
+    (nothing without a plan, while this process compiles its share of another plan, or
+    while a helper is still at work)."""
+    if _local_depth[0] or not _enabled() or any(h.running() for h in _helpers):
         return
     fkey = func_key(cache._py_func)
-    plan = _load_plans().get(f"{fkey}{sig_key(sig)}")
-    if not plan:
+    pkey = f"{fkey}{sig_key(sig)}"
+    plan = _load_plans().get(pkey)
+    if not plan or pkey in _started:
         return
+    _started.add(pkey)
     from numba.core.targetconfig import ConfigStack
 
-    theirs, mine = split(plan)
+    theirs, mine = split(plan, _load_plans().keys())
     if not theirs:  # too little to share
         return
+    # the flags this kernel's compile pushes for its callees, under the current caller's
+    flags = top_flags(_resolve(fkey))
     try:
-        _helpers.append(_Helper(fkey, theirs))
+        _helpers.append(_Helper(flags, theirs))
     except OSError:
         return
-    dispatcher = _resolve(fkey)
-    flags = top_flags(dispatcher)
     _local_depth[0] += 1
     try:
         for e in mine:
@@ -181,6 +196,9 @@ def on_top_level_miss(cache, sig) -> None:
                 _resolve(e["func"]).compile(_unpickle(e["types"]))
     finally:
         _local_depth[0] -= 1
+
+
+_started: set[str] = set()
 
 
 def await_callee(cache, sig) -> bool:
@@ -204,8 +222,11 @@ def close_helpers() -> None:
 atexit.register(close_helpers)
 
 
-def _pickle(args) -> str:
-    return base64.b64encode(pickle.dumps(tuple(args))).decode()
+def _pickle(obj) -> str:
+    """``obj`` (argument types as a tuple, or flags) pickled, as text."""
+    if isinstance(obj, list):
+        obj = tuple(obj)
+    return base64.b64encode(pickle.dumps(obj)).decode()
 
 
 def _unpickle(text: str):
@@ -216,31 +237,36 @@ def _unpickle(text: str):
 
 @contextlib.contextmanager
 def recording():
-    """Inside the block, record every top-level compile of a quadtrack function and its
-    direct quadtrack callees: yields the dict ``{top key: [callee, ...]}`` it fills."""
+    """Inside the block, record the plans of the quadtrack kernels compiled: yields the
+    dict ``{kernel key: [callee, ...]}`` it fills (a kernel whose quadtrack callees took at
+    least :data:`MIN_PLAN_S` to compile)."""
     from numba.core import event
 
-    plans: dict[str, list[dict]] = {}
-    stack: list[tuple[str, float, list]] = []
+    found: dict[str, list[dict]] = {}
+    stack: list[tuple[dict, float, list]] = []
 
     class Recorder(event.Listener):
         def on_start(self, ev) -> None:
             f = ev.data["dispatcher"].py_func
-            entry = {"func": func_key(f), "sig": sig_key(ev.data["args"]),
-                     "types": _pickle(ev.data["args"])}
+            entry = {"func": func_key(f), "sig": sig_key(ev.data["args"])}
+            try:
+                entry["types"] = _pickle(ev.data["args"])
+            except Exception:  # not picklable: a callee the helper cannot be given
+                entry["types"] = None
             stack.append((entry, time.perf_counter(), []))
 
         def on_end(self, ev) -> None:
             entry, t0, callees = stack.pop()
             entry["seconds"] = round(time.perf_counter() - t0, 3)
-            ours = entry["func"].startswith("quadtrack.")
-            if stack and ours:
+            if not entry["func"].startswith("quadtrack."):
+                return
+            if stack and "<locals>" not in entry["func"] and entry["types"] is not None:
                 stack[-1][2].append(entry)
-            elif not stack and ours and callees:
-                plans[f"{entry['func']}{entry['sig']}"] = callees
+            if sum(c["seconds"] for c in callees) >= MIN_PLAN_S:
+                found[f"{entry['func']}{entry['sig']}"] = callees
 
     with event.install_listener("numba:compile", Recorder()):
-        yield plans
+        yield found
 
 
 # --- the helper process ------------------------------------------------------------
@@ -267,7 +293,7 @@ def _helper_main() -> int:
 
     caching.Cache.load_overload = load_overload
     caching.Cache.save_overload = save_overload
-    flags = top_flags(_resolve(request["top"]))
+    flags = _unpickle(request["flags"])
     for i, e in enumerate(request["entries"]):
         word = "fail"
         try:
