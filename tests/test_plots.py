@@ -6,6 +6,7 @@ import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -273,35 +274,64 @@ def test_save_figures_writes_png_atomically(tmp_path, figures):
     assert sorted(os.listdir(tmp_path / "out")) == sorted(p.name for p in paths)
 
 
-def test_save_all_on_two_cores_writes_the_serial_bytes(tmp_path, monkeypatch):
-    if not plots._may_fork():
-        pytest.skip("no fork or a single CPU here: save_all saves in this process")
-    run = circle_run()
+_FRESH = r"""
+import os, sys
+sys.path.insert(0, sys.argv[1])
+from pathlib import Path
+import pytest
+from test_plots import PNG_SIGNATURE, circle_run
+from quadtrack import plots
+tmp = Path(sys.argv[2])
+if not plots._may_fork():
+    print("no-fork")
+    raise SystemExit(0)
+"""
 
-    def save(where: str) -> None:  # fresh figures each time (a draw settles their layout)
-        figs = list(plots.paper_figures(run).values())[:4]
-        plots.save_all([(f, tmp_path / where / f"{i}.png") for i, f in enumerate(figs)])
 
-    save("two")
-    monkeypatch.setattr(plots, "_may_fork", lambda: False)
-    save("one")
-    for i in range(4):  # the child's figures (odd) and this process's alike
-        assert (tmp_path / "two" / f"{i}.png").read_bytes() == \
-            (tmp_path / "one" / f"{i}.png").read_bytes()
-    assert sorted(os.listdir(tmp_path / "two")) == [f"{i}.png" for i in range(4)]
+def _fresh(code: str, tmp_path) -> str:
+    """Run ``code`` after :data:`_FRESH` in a new Python: no thread of this test session (a
+    progress bar's monitor, a dask client) keeps save_all from forking there."""
+    out = subprocess.run([sys.executable, "-c", _FRESH + code, str(Path(__file__).parent),
+                          str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    if "no-fork" in out.stdout:
+        pytest.skip("no fork or a single CPU here: save_all saves in one process")
+    return out.stdout
+
+
+def test_save_all_on_two_cores_writes_the_serial_bytes(tmp_path):
+    _fresh(r"""
+run = circle_run()
+def save(where):  # fresh figures each time (a draw settles their layout)
+    figs = list(plots.paper_figures(run).values())[:4]
+    plots.save_all([(f, tmp / where / f"{i}.png") for i, f in enumerate(figs)])
+save("two")
+plots._may_fork = lambda: False
+save("one")
+for i in range(4):  # the child's figures (odd) and this process's alike
+    assert (tmp / "two" / f"{i}.png").read_bytes() == (tmp / "one" / f"{i}.png").read_bytes()
+assert sorted(os.listdir(tmp / "two")) == [f"{i}.png" for i in range(4)]
+""", tmp_path)
 
 
 def test_save_all_child_failure_is_not_silent(tmp_path):
-    if not plots._may_fork():
-        pytest.skip("no fork or a single CPU here")
-    figs = list(plots.paper_figures(circle_run()).values())[:3]
-    (tmp_path / "file").write_text("not a directory")
-    good0, bad, good2 = tmp_path / "a.png", tmp_path / "file" / "b.png", tmp_path / "c.png"
-    # the child's figure (index 1) cannot be written: the parent tries it again and raises
-    with pytest.raises(OSError):
-        plots.save_all([(figs[0], good0), (figs[1], bad), (figs[2], good2)])
-    assert good0.read_bytes()[:8] == PNG_SIGNATURE and good2.read_bytes()[:8] == PNG_SIGNATURE
-    assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+    _fresh(r"""
+figs = list(plots.paper_figures(circle_run()).values())[:3]
+(tmp / "file").write_text("not a directory")
+good0, bad, good2 = tmp / "a.png", tmp / "file" / "b.png", tmp / "c.png"
+# the child's figure (index 1) cannot be written: the parent tries it again and raises
+with pytest.raises(OSError):
+    plots.save_all([(figs[0], good0), (figs[1], bad), (figs[2], good2)])
+assert good0.read_bytes()[:8] == PNG_SIGNATURE and good2.read_bytes()[:8] == PNG_SIGNATURE
+assert not [p for p in os.listdir(tmp) if p.endswith(".tmp")]
+""", tmp_path)
+
+
+def test_save_all_does_not_fork_beside_other_threads(monkeypatch):
+    import threading
+
+    monkeypatch.setattr(threading, "active_count", lambda: 2)
+    assert not plots._may_fork()
 
 
 @pytest.mark.parametrize("backend", [None, "svg"])
