@@ -109,15 +109,21 @@ def _resolve(key: str):
 def split(callees: list[dict], planned=frozenset()) -> tuple[list[dict], list[dict]]:
     """(helper's, this process's) callees, each in the kernel's order: the largest first to
     whichever process has less to do, the helper counted from its start-up
-    (:data:`HELPER_START_S`). Callees whose key is in ``planned`` (they have plans of their
-    own) are in neither: the kernel's typing compiles them, split at their level."""
+    (:data:`HELPER_START_S`); the signatures of one function on the same side (both
+    processes would write its cache index). Callees whose key is in ``planned`` (they have
+    plans of their own) are in neither: the kernel's typing compiles them, split at their
+    level."""
+    by_func: dict[str, list[int]] = {}
+    for i, c in enumerate(callees):
+        if f"{c['func']}{c['sig']}" not in planned:
+            by_func.setdefault(c["func"], []).append(i)
     load = {"helper": HELPER_START_S, "here": 0.0}
     where = {}
-    own = [i for i, c in enumerate(callees) if f"{c['func']}{c['sig']}" not in planned]
-    for i in sorted(own, key=lambda i: -callees[i]["seconds"]):
+    cost = {f: sum(callees[i]["seconds"] for i in idx) for f, idx in by_func.items()}
+    for f in sorted(by_func, key=lambda f: -cost[f]):
         side = min(load, key=load.__getitem__)
-        where[i] = side
-        load[side] += callees[i]["seconds"]
+        where.update(dict.fromkeys(by_func[f], side))
+        load[side] += cost[f]
     return ([c for i, c in enumerate(callees) if where.get(i) == "helper"],
             [c for i, c in enumerate(callees) if where.get(i) == "here"])
 
