@@ -19,10 +19,11 @@ work: this process compiles what it was not given. ``QUADTRACK_PREFETCH=0`` turn
 helper off; it is not used on a single CPU or when the cache directory is not writable.
 
 The plan is written by ``scripts/gen_compile_plans.py`` (checked by the tests) from the
-packaged scenarios it lists: for each kernel whose direct callees take at least
-:data:`MIN_PLAN_S` to compile, its signature and those callees with their signatures and
-compile times. A callee with a plan of its own is split at its own level (neither given to
-the helper nor compiled ahead: the batch kernels' time loop, the lane loop).
+packaged scenarios it lists: for each kernel that compiles quadtrack callees, its signature
+and those callees with their signatures and compile times; a plan is used where they take
+at least :data:`MIN_PLAN_S`. A callee with a plan of its own is split at its own level
+(neither given to the helper nor compiled ahead: the batch kernels' time loop, the lane
+loop).
 """
 
 from __future__ import annotations
@@ -44,8 +45,13 @@ PLAN_FILE = PACKAGE_DIR / "compile_plans.json"
 #: The helper pays its start (a Python with numba and quadtrack imported) before it
 #: compiles; the split gives it callees worth about this much less than this process.
 HELPER_START_S = 0.4
-#: A kernel whose callees compile in less than this is not worth a helper: no plan.
+#: A kernel whose callees compile in less than this is not worth a helper.
 MIN_PLAN_S = 1.0
+
+
+def worth_it(plans: dict) -> dict:
+    """The plans whose callees take at least :data:`MIN_PLAN_S` to compile."""
+    return {k: v for k, v in plans.items() if sum(c["seconds"] for c in v) >= MIN_PLAN_S}
 
 
 def func_key(py_func) -> str:
@@ -80,7 +86,7 @@ def _load_plans() -> dict:
             import numba
 
             ok = data.get("numba") == numba.__version__
-            _plans.append(data["plans"] if ok else {})
+            _plans.append(worth_it(data["plans"]) if ok else {})
         except (OSError, ValueError, KeyError):
             _plans.append({})
     return _plans[0] or {}
@@ -244,8 +250,9 @@ def _unpickle(text: str):
 @contextlib.contextmanager
 def recording():
     """Inside the block, record the plans of the quadtrack kernels compiled: yields the
-    dict ``{kernel key: [callee, ...]}`` it fills (a kernel whose quadtrack callees took at
-    least :data:`MIN_PLAN_S` to compile)."""
+    dict ``{kernel key: [callee, ...]}`` it fills (every kernel that compiled quadtrack
+    callees: which of them are worth a helper, :func:`worth_it`, is decided from the
+    recorded times when the plan is used, so the file's contents do not hang on them)."""
     from numba.core import event
 
     found: dict[str, list[dict]] = {}
@@ -268,7 +275,7 @@ def recording():
                 return
             if stack and "<locals>" not in entry["func"] and entry["types"] is not None:
                 stack[-1][2].append(entry)
-            if sum(c["seconds"] for c in callees) >= MIN_PLAN_S:
+            if callees:
                 found[f"{entry['func']}{entry['sig']}"] = callees
 
     with event.install_listener("numba:compile", Recorder()):
