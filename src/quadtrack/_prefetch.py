@@ -70,10 +70,9 @@ def sig_key(sig) -> str:
 def _enabled() -> bool:
     if os.environ.get("QUADTRACK_PREFETCH", "1").strip() in ("0", "false", "no", "off"):
         return False
-    try:
-        return len(os.sched_getaffinity(0)) > 1
-    except (AttributeError, OSError):
-        return (os.cpu_count() or 1) > 1
+    from ._threads import usable_cpus
+
+    return usable_cpus() > 1
 
 
 _plans: list[dict | None] = []

@@ -22,6 +22,14 @@ from pathlib import Path
 _NAMES = ("libtbb.so.12", "libtbb.12.dylib")
 
 
+def usable_cpus() -> int:
+    """CPUs this process may run on (its affinity where the OS tells it, else all)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 def preload_tbb() -> Path | None:
     """Load the TBB shared library from the environment's prefix; return its path."""
     if os.environ.get("NUMBA_THREADING_LAYER", "default").lower() not in ("default", "tbb",

@@ -648,14 +648,12 @@ def _may_fork() -> bool:
     import sys
     import threading
 
+    from ._threads import usable_cpus
+
     if not hasattr(os, "fork") or threading.active_count() != 1:
         return False
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cpus = os.cpu_count() or 1
     parallel = sys.modules.get("numba.np.ufunc.parallel")
-    return cpus > 1 and not getattr(parallel, "_is_initialized", False)
+    return usable_cpus() > 1 and not getattr(parallel, "_is_initialized", False)
 
 
 def save_all(pairs: Sequence[tuple[Figure, str | Path]]) -> None:
