@@ -131,6 +131,15 @@ class OutputDir:
             self.written.append(name)
         return p
 
+    def save_figures(self, figs) -> list[str]:
+        """Each figure of ``figs`` (name → Figure) saved as ``<name>.png`` here, recorded as
+        written (:func:`quadtrack.plots.save_all`: on two cores); returns the file names."""
+        from .plots import save_all
+
+        names = [f"{key}.png" for key in figs]
+        save_all([(fig, self.file(name)) for fig, name in zip(figs.values(), names, strict=True)])
+        return names
+
     def finish(self) -> None:
         """Remove the previous run's files this run did not write; mark the set complete."""
         for name in self.previous - set(self.written):
@@ -161,9 +170,7 @@ def write_figures(result: SimulationResult, out: OutputDir) -> list[str]:
     figs = plots.run_figures(result)
     if result.info.get("reference", {}).get("type") == "paper":
         figs = {**plots.paper_figures(result), **figs}
-    names = [f"{key}.png" for key in figs]
-    plots.save_all([(fig, out.file(name)) for fig, name in zip(figs.values(), names, strict=True)])
-    return names
+    return out.save_figures(figs)
 
 
 def write_run(result: SimulationResult, outdir: str | Path | OutputDir, *, figures: bool = True,

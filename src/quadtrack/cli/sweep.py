@@ -259,7 +259,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_plot(args: argparse.Namespace) -> int:
     """Redraw a study's figures from its saved results (no simulation)."""
     from ..engines.batch import METRIC_COLUMNS
-    from ..plots import save_all
+    from ..plots import save_figures
     from ..studies import figures as F
     from ..studies.tables import POSITION_COLUMNS, _need
 
@@ -287,8 +287,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
             figs[f"fig_map_{args.metric}"] = F.metric_map(ds, args.metric, args.x, args.y)
         except ValueError as exc:
             raise ConfigError(f"--x/--y: {exc}") from exc
-    names = [f"{key}.png" for key in figs]
-    save_all([(fig, out / name) for fig, name in zip(figs.values(), names, strict=True)])
+    names = [p.name for p in save_figures(figs, out)]
     _record(out, names)
     print(f"wrote {len(names)} figures to {out}: {', '.join(names)}")
     return 0

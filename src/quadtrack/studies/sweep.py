@@ -351,13 +351,9 @@ def _read_chunk(path: Path):
 
 def write_study_figures(out_dir, df, ds, metric: str) -> list[str]:
     """The study's figures (:func:`~quadtrack.studies.figures.study_figures`) as PNGs."""
-    from ..plots import save_all
     from .figures import study_figures
 
-    figs = study_figures(df, ds, metric)
-    names = [f"{key}.png" for key in figs]
-    save_all([(fig, out_dir.file(name)) for fig, name in zip(figs.values(), names, strict=True)])
-    return names
+    return out_dir.save_figures(study_figures(df, ds, metric))
 
 
 __all__ = ["StudyResult", "compute_chunk", "default_chunk", "fault_point", "run_sweep"]
