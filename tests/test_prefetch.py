@@ -101,7 +101,7 @@ def test_a_helper_that_cannot_compile_says_so_and_one_that_dies_is_not_waited_fo
              "seconds": 1.0}
     from quadtrack.engines.fixed_step import rk4_loop
 
-    flags = _prefetch.top_flags(rk4_loop)
+    flags = _prefetch.callee_flags(rk4_loop)
     h = _prefetch._Helper(flags, [bogus])
     try:
         assert h.wait_for(0) is False       # it answered "fail 0"

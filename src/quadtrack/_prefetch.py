@@ -31,6 +31,7 @@ from __future__ import annotations
 import atexit
 import base64
 import contextlib
+import functools
 import importlib
 import json
 import os
@@ -75,23 +76,19 @@ def _enabled() -> bool:
     return usable_cpus() > 1
 
 
-_plans: list[dict | None] = []
-
-
+@functools.cache
 def _load_plans() -> dict:
-    if not _plans:
-        try:
-            data = json.loads(PLAN_FILE.read_text())
-            import numba
+    """The packaged plans worth a helper (none for another numba version)."""
+    import numba
 
-            ok = data.get("numba") == numba.__version__
-            _plans.append(worth_it(data["plans"]) if ok else {})
-        except (OSError, ValueError, KeyError):
-            _plans.append({})
-    return _plans[0] or {}
+    try:
+        data = json.loads(PLAN_FILE.read_text())
+        return worth_it(data["plans"]) if data.get("numba") == numba.__version__ else {}
+    except (OSError, ValueError, KeyError):
+        return {}
 
 
-def top_flags(dispatcher):
+def callee_flags(dispatcher):
     """The flags a compile of ``dispatcher`` pushes on numba's ConfigStack for its callees
     (``nrt``, ``forceinline``, ``fastmath``, ``error_model`` inherited from the caller on
     the stack now, when its own options leave them unset)."""
@@ -173,6 +170,7 @@ class _Helper:
 
 _helpers: list[_Helper] = []
 _local_depth = [0]
+_started: set[str] = set()  #: the plans this process has acted on (each once)
 
 
 def on_miss(cache, sig) -> None:
@@ -194,7 +192,7 @@ def on_miss(cache, sig) -> None:
     if not theirs:  # too little to share
         return
     # the flags this kernel's compile pushes for its callees, under the current caller's
-    flags = top_flags(_resolve(fkey))
+    flags = callee_flags(_resolve(fkey))
     try:
         _helpers.append(_Helper(flags, theirs))
     except OSError:
@@ -207,9 +205,6 @@ def on_miss(cache, sig) -> None:
                 _resolve(e["func"]).compile(_unpickle(e["types"]))
     finally:
         _local_depth[0] -= 1
-
-
-_started: set[str] = set()
 
 
 def await_callee(cache, sig) -> bool:
@@ -284,9 +279,10 @@ def recording():
 # --- the helper process ------------------------------------------------------------
 
 def _helper_main() -> int:
-    """Compile the entries read from stdin under the top-level kernel's flags; say
-    ``ok i`` / ``fail i`` for each on stdout. Nothing is loaded from the cache and only
-    the entries themselves are saved (see the module docstring)."""
+    """Compile the entries read from stdin under the flags read with them (those the
+    planned kernel's compile passes down to its callees); say ``ok i`` / ``fail i`` for
+    each on stdout. Nothing is loaded from the cache and only the entries themselves are
+    saved (see the module docstring)."""
     request = json.loads(sys.stdin.read())
     from numba.core import caching
     from numba.core.targetconfig import ConfigStack
