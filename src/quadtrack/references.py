@@ -174,7 +174,8 @@ def reference_eval(kind, rp, t: float, out) -> None:  # pragma: no cover - compi
 @compiled_overload(reference_eval)
 def _reference_eval(kind, rp, t, out):
     if isinstance(kind, RefKindType):
-        ev = {REF_HARMONIC: _harmonic_eval, REF_PPOLY: _ppoly_eval}.get(kind.value, _table_eval)
+        ev = {REF_HARMONIC: _harmonic_eval, REF_PPOLY: _ppoly_eval,
+              REF_TABLE: _table_eval}[kind.value]
 
         def one(kind, rp, t, out):
             ev(rp, t, out)
