@@ -87,6 +87,24 @@ def _disassemble(code: bytes) -> list[tuple[int, str]]:
     return ins
 
 
+def _dump(path: Path, ins: list[tuple[int, str]]) -> None:
+    """The disassembly to ``path``, then its instruction counts by mnemonic and register
+    width (xmm/ymm/zmm), most common first: where the code is scalar, packed, or calls."""
+    counts: collections.Counter = collections.Counter()
+    for _, t in ins:
+        p = t.split()
+        if not p:
+            continue
+        width = next((w for w in ("zmm", "ymm", "xmm") if w in t), "")
+        counts[f"{p[0]} {width}".strip()] += 1
+    with path.open("w") as f:
+        for off, t in ins:
+            f.write(f"{off:6x} {t}\n")
+        f.write("\n# instruction counts\n")
+        for k, n in counts.most_common():
+            f.write(f"{n:6d} {k}\n")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", default="paper")
@@ -99,6 +117,9 @@ def main() -> int:
     ap.add_argument("--lanes", type=int, default=0, metavar="N",
                     help="profile the lane engine on batches of N runs (as ab_batches.py "
                     "builds them) instead of run_rk4")
+    ap.add_argument("--dump", default=None, metavar="FILE",
+                    help="also write the profiled function's disassembly to FILE, with a "
+                    "count of its vector and scalar floating-point instructions")
     args = ap.parse_args()
     for tool in ("perf", "objdump"):
         if shutil.which(tool) is None:
@@ -177,6 +198,8 @@ def main() -> int:
         print(f"  {n * ms:7.2f} ms/run  {name}")
     ins = _disassemble(code)
     text = dict(ins)
+    if args.dump:
+        _dump(Path(args.dump), ins)
     order = {off: i for i, (off, _) in enumerate(ins)}
     n_loop = sum(inloop.values())
     print(f"hottest instructions of {args.function} ({n_loop} samples), with the one before:")
