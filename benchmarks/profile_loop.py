@@ -154,14 +154,12 @@ def main() -> int:
         per_call = 1
     cres = kern.overloads[kern.signatures[-1]]
     funcs = _functions(cres)
-    loop = next((a for a, name in funcs if re.search(args.function, name)
-                 and not name.startswith(("_ZN7cpython", "cfunc"))), None)
-    if loop is None:
+    matches = [a for a, name in funcs if re.search(args.function, name)
+               and not name.startswith(("_ZN7cpython", "cfunc"))]
+    if not matches:
         print(f"profile_loop: no compiled function matches {args.function!r}: "
               f"{sorted({n for _, n in funcs})}", file=sys.stderr)
         return 2
-    later = [a for a, _ in funcs if a > loop]
-    code = ctypes.string_at(loop, min([*later, _mapped_end(loop)]) - loop)
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "perf.data"
         perf = subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", "4000",
@@ -178,6 +176,13 @@ def main() -> int:
         ips = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip,sym,dso"],
                              capture_output=True, text=True).stdout.splitlines()
     starts = [a for a, _ in funcs]
+    ends = {a: min([b for b in starts if b > a] + [_mapped_end(a)]) for a in matches}
+    # of several compiled functions that match (one per signature), the most sampled
+    hits = collections.Counter(next((a for a in matches if a <= int(p.split()[0], 16) < ends[a]),
+                                    None) for p in ips if p.split())
+    hits.pop(None, None)
+    loop = hits.most_common(1)[0][0] if hits else matches[0]
+    code = ctypes.string_at(loop, ends[loop] - loop)
     per, inloop, total = collections.Counter(), collections.Counter(), 0
     for line in ips:
         p = line.split()

@@ -164,3 +164,49 @@ def test_rotor_limits_are_felt_by_the_plant(paper_scenario):
     assert res.wrench[:, 0].max() <= 4 * lim.k_t * 60.0**2 + 1e-9
     # the commanded thrust exceeded what the rotors could give at some point
     assert (res.wrench_cmd[:, 0] > res.wrench[:, 0] + 1e-6).any()
+
+
+def test_domain_and_command_checks_keep_their_order_of_precedence():
+    """The branch-free checks (every test computed, one code selected) give the code of the
+    first test that fails in the documented order: non-finite, roll, pitch, position, speed;
+    a non-finite command is its own code."""
+    from quadtrack.closedloop import command_check, domain_check
+    from quadtrack.layout import (
+        IPHI,
+        ITHETA,
+        IVX,
+        IX,
+        STOP_COMMAND_NONFINITE,
+        STOP_NONE,
+        STOP_PITCH,
+        STOP_POSITION,
+        STOP_ROLL,
+        STOP_SPEED,
+        STOP_STATE_NONFINITE,
+    )
+
+    ref = np.zeros((4, 5))
+    lim = np.array([1.0, 1.2, 10.0, 20.0, math.inf])  # roll, pitch, position, speed
+
+    def code(**bad):
+        x = np.zeros(NX)
+        for k, v in bad.items():
+            x[{"phi": IPHI, "theta": ITHETA, "x": IX, "vx": IVX, "slot": NX - 1}[k]] = v
+        return domain_check(x, ref, lim)
+
+    assert code() == STOP_NONE
+    assert code(vx=25.0) == STOP_SPEED
+    assert code(vx=25.0, x=11.0) == STOP_POSITION
+    assert code(vx=25.0, x=11.0, theta=-1.3) == STOP_PITCH
+    assert code(vx=25.0, x=11.0, theta=-1.3, phi=1.0) == STOP_ROLL  # |φ| ≥ limit
+    for v in (math.nan, math.inf, -math.inf):
+        assert code(vx=25.0, x=11.0, theta=-1.3, phi=1.0, slot=v) == STOP_STATE_NONFINITE
+        assert code(phi=v) == STOP_STATE_NONFINITE
+    assert code(phi=0.999, theta=1.199, x=10.0, vx=20.0) == STOP_NONE  # on the bounds
+    no_bounds = np.full(5, math.inf)
+    assert domain_check(np.full(NX, 1e300), ref, no_bounds) == STOP_NONE
+    assert command_check(np.array([1.0, 0.0, -2.0, 3.0])) == STOP_NONE
+    for j in range(4):
+        u = np.ones(4)
+        u[j] = math.nan if j % 2 else math.inf
+        assert command_check(u) == STOP_COMMAND_NONFINITE

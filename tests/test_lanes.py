@@ -20,10 +20,18 @@ from quadtrack.analysis import NACC
 from quadtrack.config import load_scenario
 from quadtrack.controllers import CascadedPIDController, GeometricController
 from quadtrack.controllers.paper import ROBUST_POLES
-from quadtrack.engines import run_batch
-from quadtrack.engines.batch import METRIC_COLUMNS
+from quadtrack.engines import controller_law, run_batch
+from quadtrack.engines.batch import METRIC_COLUMNS, pack
 from quadtrack.engines.lane_jit import LANES, LANES_MODELS
-from quadtrack.engines.lanes import lane_eligible
+from quadtrack.engines.lanes import (
+    PASS_FULL,
+    PASS_SQUARED,
+    PASS_UNSATURATED,
+    lane_eligible,
+    lane_flown,
+    stage_passes,
+)
+from quadtrack.model.flown import Flown
 from quadtrack.simulation import InitialState
 from quadtrack.validation import ConfigError
 
@@ -173,6 +181,75 @@ def test_lanes_equal_scalar_run_by_run(both):
         assert np.count_nonzero(d > 1e-12) <= 1
     assert np.abs(lane.acc[:, :, 4] - scal.acc[:, :, 4]).max() == 0  # samples logged
     assert lane.acc.shape[2] == NACC
+
+
+def test_saturating_runs_take_the_desaturating_second_pass(both):
+    """The ideal-vehicle kernels of the mixed batch evaluate each stage unsaturated first
+    (attitude priority known for every run, squared speeds reported) and again with the
+    desaturation where a lane needed it; their group holds runs that saturate their rotors
+    (the circle), so the equality above covers the second pass and the logged speeds the
+    lane loop takes from the squared ones. The kernels with motors or environment keep one
+    pass of the closed loop itself."""
+    runs, _, scal = both
+    sat = scal.metrics_array()[:, METRIC_COLUMNS.index("rotor_saturation_time")]
+    groups: dict[tuple, list[int]] = {}
+    for k, s in enumerate(runs):
+        fl = Flown.of(s.plant_array())
+        groups.setdefault((controller_law(s.controller).key, fl.key), []).append(k)
+    codes = {key: tuple(p.code for p in stage_passes(lane_flown(pack([runs[k] for k in m]))))
+             for key, m in groups.items()}
+    assert codes[("quadtrack.paper", "ideal")] == (PASS_UNSATURATED, PASS_SQUARED)
+    assert np.nanmax(sat[groups[("quadtrack.paper", "ideal")]]) > 0
+    assert {c for key, c in codes.items() if key[1] != "ideal"} == {(PASS_FULL, PASS_FULL)}
+    assert codes[("quadtrack.geometric", "ideal")][0] == PASS_UNSATURATED
+
+
+def test_unused_controller_slots_stay_at_their_initial_value():
+    """The lane engine integrates only the controller slots in use (``n_states``): it relies
+    on every law's derivative being zero in the others. Flown by the scalar engine (which
+    integrates every slot), each law and option set of the mixed batch keeps those slots
+    exactly at their initial value."""
+    from quadtrack.engines import run_rk4
+    from quadtrack.layout import IXC, NX
+
+    seen = set()
+    for s in _mixed():
+        key = (controller_law(s.controller).key, s.controller.option_array().tobytes())
+        if key in seen:
+            continue
+        seen.add(key)
+        res = run_rk4(s.with_(duration=1.0))
+        dead = res.x[:, IXC + s.controller.n_states:NX]
+        assert np.array_equal(dead, np.broadcast_to(dead[0], dead.shape)), key[0]
+    assert len(seen) >= 6
+
+
+def _assert_equal_runs(lane, scal) -> None:
+    assert np.array_equal(lane.reason, scal.reason)
+    assert np.array_equal(lane.t_end, scal.t_end)
+    a, b = lane.metrics_array(), scal.metrics_array()
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    ok = ~np.isnan(b)
+    rel = np.abs(a - b)[ok] / np.maximum(np.abs(b), 1e-2)[ok]
+    assert rel.max() < 1e-12
+
+
+def test_clipping_allocation_runs_take_one_squared_pass():
+    """The saturating circle allocated by clipping, on an ideal-vehicle kernel: with every
+    run clipping (known), and beside runs with attitude priority (the mode tested per lane,
+    so the desaturation is computed in every lane): one pass reporting squared speeds, and
+    every run as on the scalar kernel (the rotor-saturation time included)."""
+    circle = load_scenario("circle_rigid")
+    clip = _jitter(circle.with_(vehicle=circle.vehicle.replace(allocation="clip")), 3, 21,
+                   dpos=2.0, deul=0.35)
+    mixed = clip + _jitter(circle, 3, 22, dpos=2.0, deul=0.35)
+    for runs, passes in ((clip, (PASS_SQUARED, PASS_SQUARED)),
+                         (mixed, (PASS_SQUARED, PASS_SQUARED))):
+        assert tuple(p.code for p in stage_passes(lane_flown(pack(runs)))) == passes
+        lane, scal = run_batch(runs, engine="lanes"), run_batch(runs, engine="scalar")
+        _assert_equal_runs(lane, scal)
+        sat = scal.metrics_array()[:, METRIC_COLUMNS.index("rotor_saturation_time")]
+        assert sat[:3].max() > 0 and (runs is clip or sat[3:].max() > 0)  # (measured)
 
 
 def test_lanes_fewer_runs_than_lanes_and_auto():

@@ -362,29 +362,34 @@ def domain_check(x, ref, limits) -> int:
     the pitch limit guards the Euler-angle singularity of the plant's kinematics
     (θ = ±90°), the roll limit the controller's own domain (cθcφ = 0 for the paper's
     law; +inf for laws without one); the position error is taken against ``ref`` (the
-    reference at the time of x), the speed is |v|.
+    reference at the time of x), the speed is |v|. Without branches, the tests in that
+    order of precedence (a non-finite state first): in the lane engine's loop over the
+    runs each test is then a select across the lanes (with early returns that loop was
+    not vectorised: 10 % of a lane batch).
     """
+    finite = True
     for i in range(x.shape[0]):
-        if not math.isfinite(x[i]):
-            return STOP_STATE_NONFINITE
-    if abs(x[IPHI]) >= limits[LIM_ROLL]:
-        return STOP_ROLL
-    if abs(x[ITHETA]) >= limits[LIM_PITCH]:
-        return STOP_PITCH
+        finite = finite & math.isfinite(x[i])
     # squared norms against squared bounds: no square root on the hot path (inf² = inf)
     ex, ey, ez = x[IX] - ref[0, 0], x[IY] - ref[1, 0], x[IZ] - ref[2, 0]
-    if ex * ex + ey * ey + ez * ez > limits[LIM_POSITION] * limits[LIM_POSITION]:
-        return STOP_POSITION
     vx, vy, vz = x[IVX], x[IVY], x[IVZ]
+    code = STOP_NONE
     if vx * vx + vy * vy + vz * vz > limits[LIM_SPEED] * limits[LIM_SPEED]:
-        return STOP_SPEED
-    return STOP_NONE
+        code = STOP_SPEED
+    if ex * ex + ey * ey + ez * ez > limits[LIM_POSITION] * limits[LIM_POSITION]:
+        code = STOP_POSITION
+    if abs(x[ITHETA]) >= limits[LIM_PITCH]:
+        code = STOP_PITCH
+    if abs(x[IPHI]) >= limits[LIM_ROLL]:
+        code = STOP_ROLL
+    return code if finite else STOP_STATE_NONFINITE
 
 
 @kernel(inline=True)
 def command_check(u) -> int:
-    """STOP_NONE if the wrench command is finite, else STOP_COMMAND_NONFINITE."""
+    """STOP_NONE if the wrench command is finite, else STOP_COMMAND_NONFINITE (without
+    branches, as :func:`domain_check`)."""
+    finite = True
     for j in range(4):
-        if not math.isfinite(u[j]):
-            return STOP_COMMAND_NONFINITE
-    return STOP_NONE
+        finite = finite & math.isfinite(u[j])
+    return STOP_NONE if finite else STOP_COMMAND_NONFINITE

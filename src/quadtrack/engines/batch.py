@@ -156,7 +156,7 @@ def pack(scenarios: Sequence) -> dict[str, np.ndarray]:
     X0, P, C, O, RP = [], [], [], [], []
     cols: dict[str, list] = {k: [] for k in ("dt", "nsteps", "hold_steps", "log_every",
                                              "plant_model", "ref_kind", "t_final",
-                                             "settle_tol")}
+                                             "settle_tol", "n_states")}
     limits = []
     for s in scenarios:
         X0.append(s.initial_vector())
@@ -173,6 +173,7 @@ def pack(scenarios: Sequence) -> dict[str, np.ndarray]:
         cols["ref_kind"].append(rk)
         cols["t_final"].append(s.duration)
         cols["settle_tol"].append(s.settle_tol)
+        cols["n_states"].append(s.controller.n_states)  # the controller slots in use
         limits.append(s.limits)
     # states of different sizes (motors, turbulence) padded with zeros: a model that is off
     # leaves its zero states untouched, so every run integrates exactly its own state

@@ -103,6 +103,22 @@ class LaneRowsType(ConstantType):
 register_constant(LaneRows, LaneRowsType, "n")
 
 
+def row_count(rows):  # pragma: no cover - compiled only
+    """The int n of a :class:`LaneRows` (a constant of the compiled code)."""
+    raise NotImplementedError("compiled code only")
+
+
+@overload(row_count, inline="always")
+def _row_count(rows):
+    if isinstance(rows, LaneRowsType):
+        n = rows.value
+
+        def impl(rows):
+            return n
+        return impl
+    return None
+
+
 class Lanes:
     """A kernel's lane count L as a compile-time constant (its numba type carries it): the
     stride of every flat struct-of-arrays buffer (:func:`lane_column`) and the trip count
@@ -354,8 +370,30 @@ def _len(lc):
 _MATH = types.ModuleType("math_lanes")  # ``math`` as the lane variants see it
 _MATH.__dict__.update({k: getattr(math, k) for k in dir(math) if not k.startswith("_")})
 _MATH.tanh = njit(inline="always", **_OPTS)(mathfn.tanh_lanes.py_func)
-_SWAP: dict[int, object] = {id(math): _MATH}
-_VARIANTS: dict[int, object] = {}
+
+
+class LaneFamily:
+    """A set of lane variants: what each compiled function reached is replaced by (its
+    ``swap``: the base family's ``math`` and inline elementary functions, and a family's
+    own replacements) and the variants made so far (``made``, keyed by the original's id)."""
+
+    def __init__(self, name: str, swap: dict[int, object]) -> None:
+        self.name = name
+        self.swap = swap
+        self.made: dict[int, object] = {}
+
+
+_BASE = LaneFamily("", {id(math): _MATH})
+_SWAP = _BASE.swap  # the base family's replacements (every family starts from them)
+_OMITTED: dict[int, object] = {}  # lane_omit's stubs, in every family
+
+
+def lane_family(name: str, swaps: dict) -> LaneFamily:
+    """A family of lane variants in which each key of ``swaps`` (a compiled function
+    reached by the code) is replaced by its value (compiled ``inline="always"``), on top of
+    the base family's replacements: for a second compilation of the same closed loop that
+    differs in one function (:data:`quadtrack.engines.lanes.UNSATURATED`)."""
+    return LaneFamily(name, {**_SWAP, **{id(k): v for k, v in swaps.items()}})
 
 
 def _code_names(code: types.CodeType) -> set[str]:
@@ -366,68 +404,75 @@ def _code_names(code: types.CodeType) -> set[str]:
     return names
 
 
-def _swapped(v):
-    if id(v) in _SWAP:
-        return _SWAP[id(v)]
+def _swapped(v, family: LaneFamily):
+    if id(v) in family.swap:
+        return family.swap[id(v)]
     if isinstance(v, CPUDispatcher):
-        return lane_variant(v)
+        return lane_variant(v, family)
     try:
         if v in OVERLOADS:
-            return lane_overload(v)
+            return lane_overload(v, family)
     except TypeError:  # unhashable
         pass
     return v
 
 
-def _rewritten(fn: types.FunctionType) -> types.FunctionType:
+def _rewritten(fn: types.FunctionType, family: LaneFamily = _BASE) -> types.FunctionType:
     """``fn`` with every global and closure cell it uses swapped for its lane variant."""
     g = fn.__globals__
     names = [n for n in _code_names(fn.__code__) if n in g]
     new_g = dict(g)
     for n in names:
-        new_g[n] = _swapped(g[n])
+        new_g[n] = _swapped(g[n], family)
     closure = None
     if fn.__closure__:
-        closure = tuple(types.CellType(_swapped(c.cell_contents)) for c in fn.__closure__)
+        closure = tuple(types.CellType(_swapped(c.cell_contents, family))
+                        for c in fn.__closure__)
     out = types.FunctionType(fn.__code__, new_g, fn.__name__, fn.__defaults__, closure)
     out.__qualname__ = fn.__qualname__
     out.__module__ = fn.__module__
     return out
 
 
-def lane_variant(f):
-    """The lane variant of the compiled function ``f`` (made once; see the module docstring)."""
+def lane_variant(f, family: LaneFamily = _BASE):
+    """The lane variant of the compiled function ``f`` in ``family`` (made once; see the
+    module docstring)."""
     key = id(f)
-    if key not in _VARIANTS:
-        _VARIANTS[key] = None  # a recursion guard
-        _VARIANTS[key] = njit(inline="always", **_OPTS)(_rewritten(f.py_func))
-    return _VARIANTS[key]
+    if key in _OMITTED:
+        return _OMITTED[key]
+    if key not in family.made:
+        family.made[key] = None  # a recursion guard
+        family.made[key] = njit(inline="always", **_OPTS)(_rewritten(f.py_func, family))
+    return family.made[key]
 
 
-def lane_overload(stub):
+def lane_overload(stub, family: LaneFamily = _BASE):
     """The lane variant of a stub with a recorded overload (``jit.compiled_overload``): a
-    new stub whose implementations are the overload's, rewritten (made once)."""
+    new stub whose implementations are the overload's, rewritten (made once per family)."""
     key = id(stub)
-    if key not in _VARIANTS:
+    if key in _OMITTED:
+        return _OMITTED[key]
+    if key not in family.made:
         gen = OVERLOADS[stub]
-        new = types.FunctionType(stub.__code__, stub.__globals__, stub.__name__ + "_lanes",
+        suffix = "_lanes" + (f"_{family.name}" if family.name else "")
+        new = types.FunctionType(stub.__code__, stub.__globals__, stub.__name__ + suffix,
                                  stub.__defaults__, stub.__closure__)
 
         @functools.wraps(gen)
         def gen_lanes(*args, **kwargs):
             impl = gen(*args, **kwargs)
-            return None if impl is None else _rewritten(impl)
+            return None if impl is None else _rewritten(impl, family)
 
         overload(new, inline="always")(gen_lanes)
-        _VARIANTS[key] = new
-    return _VARIANTS[key]
+        family.made[key] = new
+    return family.made[key]
 
 
 def lane_omit(stub) -> None:
     """Compile the recorded overload ``stub`` to nothing in the lane variants made from now
-    on: for a path the lane engine never takes (the held evaluation of zero-order hold),
-    which would otherwise be typed and compiled with every stage (compile time only: the
-    vectorised code is the same)."""
+    on (every family): for a path the lane engine never takes (the held evaluation of
+    zero-order hold), which would otherwise be typed and compiled with every stage
+    (compile time only: the vectorised code is the same)."""
     gen = OVERLOADS[stub]
     names = list(inspect.signature(gen).parameters)
     ns: dict = {"__name__": __name__}
@@ -441,7 +486,7 @@ def lane_omit(stub) -> None:
         return impl
 
     overload(new, inline="always")(gen_omitted)
-    _VARIANTS[id(stub)] = new
+    _OMITTED[id(stub)] = new
 
 
 _SWAP[id(mathfn.sincos)] = lane_variant(mathfn.sincos_lanes)

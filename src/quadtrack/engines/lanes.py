@@ -10,8 +10,17 @@ second way by :mod:`~quadtrack.engines.lane_jit`: inlined, branch-free, on struc
 columns), which LLVM vectorises across lanes. The bookkeeping of
 :func:`quadtrack.engines.fixed_step.rk4_loop` (the domain and command checks, the logging
 instants, the metrics accumulators of :mod:`quadtrack.analysis`) runs per lane after each
-step, the same code as there; a lane whose run has stopped is masked (it keeps its state,
-status and metrics and stops being accepted) and the group ends when its last run does.
+step, the same code as there; a lane whose run has stopped is masked (its status, end
+time and metrics are kept and it is no longer logged; its state flies on unobserved) and
+the group ends when its last run does.
+
+Each stage is evaluated in one or two passes (:func:`stage_passes`): where every run of a
+group allocates with attitude priority, first with the desaturation replaced by NaN (the
+:data:`UNSATURATED` variants: a vectorised loop computes both sides of every branch, and
+the desaturation, which a lane rarely needs, was 8 of the stage's 14 divisions), and again
+with it only when a running lane came out NaN. Without motor lags or environment the
+stages report signed squared rotor speeds, the loop takes the root where it logs. The
+RK4 sums skip the controller slots the runs do not use (:func:`_integrated`).
 
 Differences from the scalar engine are round-off: tanh within 3 ulp of libm, the
 compiler's FMA contraction in vector form (measured ≤ 4.2e-13 relative on the metrics, tests
@@ -24,11 +33,12 @@ sends the rest to the scalar batch kernel.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Sequence
 
 import numpy as np
-from numba import prange
+from numba import njit, prange
 from numba.extending import overload
 
 from ..analysis import NACC, NSTAT, new_stats, record_sample
@@ -42,18 +52,28 @@ from ..closedloop import (
     sensor_read,
 )
 from ..controllers.registry import law_held
-from ..jit import kernel
+from ..jit import ConstantType, kernel, register_constant
 from ..layout import (
+    IXC,
     NNZ,
     NPLANT,
+    NX,
     NZ_DRY,
     NZ_MOT,
     NZ_SENS,
     P_SENS,
     STOP_NONE,
 )
-from ..model.actuator import rotor_speed_limits
-from ..model.flown import Flown, FlownType, has_motor_noise, has_sensors, noise_sources
+from ..model.actuator import rotor_speed_limits, signed_speed
+from ..model.allocation import desaturate
+from ..model.flown import (
+    K_PRIORITY,
+    Flown,
+    FlownType,
+    has_motor_noise,
+    has_sensors,
+    noise_sources,
+)
 from ..model.noise_inputs import (
     attitude_error_trig,
     draw_dryden,
@@ -69,11 +89,13 @@ from .lane_jit import (
     Lanes,
     lane_column,
     lane_count,
+    lane_family,
     lane_kernel,
     lane_omit,
     lane_overload,
     lane_variant,
     lanes_for,
+    row_count,
 )
 
 _speed_limits = rotor_speed_limits.py_func  # per lane, in Python (the same source)
@@ -89,6 +111,109 @@ _draw_dryden = lane_variant(draw_dryden)
 _draw_sensor_pair = lane_variant(draw_sensor_pair)
 _attitude_error_trig = lane_variant(attitude_error_trig)
 _draw_motors = lane_variant(draw_motors)
+
+
+@njit(inline="always")
+def _desaturation_unknown(s0, s1, s2, s3, s_lo, s_hi):
+    """The unsaturated pass's stand-in for :func:`~quadtrack.model.allocation.desaturate`:
+    NaN rotor speeds (the stage is then evaluated again with the desaturation)."""
+    return (math.nan, math.nan, math.nan, math.nan), True
+
+
+@njit(inline="always")
+def _squared(a):
+    """The squared-speed passes' stand-in for :func:`~quadtrack.model.actuator.signed_speed`:
+    the signed ω² itself; the lane loop takes the speed where it logs (the four square roots
+    of a stage otherwise wait on the divider at every stage, for a log every few steps)."""
+    return a
+
+
+#: Lane variants that report signed squared rotor speeds in ``omega`` (kernels without
+#: motor lags or environment, which read the speeds): with the desaturation, and the
+#: *unsaturated pass* whose desaturation (8 divisions and ≈ 100 operations, computed for
+#: every lane of a vectorised loop though a lane rarely needs it) gives NaN speeds.
+SQUARED = lane_family("squared", {signed_speed: _squared})
+UNSATURATED = lane_family("unsaturated", {signed_speed: _squared,
+                                          desaturate: _desaturation_unknown})
+PASS_FULL, PASS_UNSATURATED, PASS_SQUARED = 0, 1, 2
+_PASS_EVAL = {PASS_FULL: _loop_eval, PASS_UNSATURATED: lane_variant(loop_eval, UNSATURATED),
+              PASS_SQUARED: lane_variant(loop_eval, SQUARED)}
+
+
+class StagePass:
+    """Which closed loop a lane stage evaluates, as a compile-time constant (``code``):
+    PASS_FULL the closed loop itself, PASS_UNSATURATED the :data:`UNSATURATED` variants (a
+    lane whose command needs desaturation gets NaN), PASS_SQUARED the :data:`SQUARED`
+    ones."""
+
+    def __init__(self, code: int) -> None:
+        self.code = int(code)
+
+
+class StagePassType(ConstantType):
+    """:class:`StagePass` in compiled code: ``value`` its code."""
+
+
+register_constant(StagePass, StagePassType, "code")
+
+
+def pass_code(kind):  # pragma: no cover - compiled only
+    """The code of a :class:`StagePass`, a compile-time constant."""
+
+
+@overload(pass_code, inline="always")
+def _pass_code(kind):
+    if isinstance(kind, StagePassType):
+        v = kind.value
+
+        def impl(kind):
+            return v
+        return impl
+
+
+def stage_eval(kind, mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u_cmd,
+               omega, u_act, dx, law, flown):  # pragma: no cover - compiled only
+    """:func:`~quadtrack.closedloop.loop_eval`'s lane variant of the pass ``kind``."""
+
+
+@overload(stage_eval, inline="always")
+def _stage_eval(kind, mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u_cmd,
+                omega, u_act, dx, law, flown):
+    if not isinstance(kind, StagePassType):
+        return None
+    ev = _PASS_EVAL[kind.value]
+
+    def impl(kind, mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u_cmd,
+             omega, u_act, dx, law, flown):
+        ev(mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u_cmd, omega,
+           u_act, dx, law, flown)
+    return impl
+
+
+def stage_passes(flown: Flown) -> tuple[StagePass, StagePass]:
+    """(first, second) pass of each stage of the lane kernels that fly ``flown``. Without
+    motor lags or environment: squared speeds reported, and where every run allocates with
+    attitude priority (known, :meth:`Flown.exact_of`) the unsaturated pass first (the
+    produced wrench then shows a lane's NaN speeds), the desaturating one after it where a
+    lane needed it. Otherwise the closed loop itself, one pass."""
+    if flown.motors or flown.environment:
+        return StagePass(PASS_FULL), StagePass(PASS_FULL)
+    if flown.exact and flown.exact[K_PRIORITY]:
+        return StagePass(PASS_UNSATURATED), StagePass(PASS_SQUARED)
+    return StagePass(PASS_SQUARED), StagePass(PASS_SQUARED)
+
+
+@lane_kernel
+def _needs_full(A, active, lanes) -> bool:
+    """True if a running lane's produced thrust (row 0 of A) is NaN after the unsaturated
+    pass: its command needed desaturation (or its run is non-finite), so the stage is
+    evaluated again with the desaturation (the other lanes' numbers are the same either
+    way). A stopped lane does not count: its state flies on unobserved (it may well
+    saturate or diverge) and would otherwise double every later stage of its group."""
+    bad = False
+    for l in range(lane_count(lanes)):
+        bad = bad | ((A[l] != A[l]) & (active[l] > 0.5))
+    return bad
 
 
 def sensors_flown(flown):  # pragma: no cover - compiled only
@@ -107,7 +232,7 @@ def _sensors_flown(flown):
 
 @lane_kernel
 def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows, law,
-               flown, lanes) -> None:
+               flown, lanes, kind) -> None:
     """Kd = ẋ(t, Xs) for every lane (one RK4 stage; fills the lanes' command U, rotor speeds
     W and produced wrench A). Flat struct-of-arrays: row j of lane l at j·L + l; ``rows``
     the state's length as a compile-time constant (:class:`~.lane_jit.LaneRows`). As
@@ -119,7 +244,7 @@ def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model
     unmeasured path), and XM is filled in a loop of its own: whether the law reads XM or
     Xs is then known to the compiler, and XM is not written and read in the loop that
     evaluates the closed loop (either kept that loop from vectorising with the
-    environment models on)."""
+    environment models on). ``kind``: the pass (:class:`StagePass`)."""
     L = lane_count(lanes)
     sensed = sensors_flown(flown)
     if sensed:
@@ -132,8 +257,8 @@ def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model
                     xm[j] = x[j]
     for l in range(L):
         x, xm = lane_column(Xs, l, lanes, rows), lane_column(XM, l, lanes, rows)
-        _loop_eval(MODE_FRESH, t, x, xm, MEASURE_NOISY if sensed else MEASURE_TRUTH, x, ref,
-                   plant_model, lane_column(Pl, l, lanes), lane_column(Cl, l, lanes), O,
+        stage_eval(kind, MODE_FRESH, t, x, xm, MEASURE_NOISY if sensed else MEASURE_TRUTH, x,
+                   ref, plant_model, lane_column(Pl, l, lanes), lane_column(Cl, l, lanes), O,
                    lane_column(NZ, l, lanes), lane_column(U, l, lanes),
                    lane_column(W, l, lanes), lane_column(A, l, lanes),
                    lane_column(Kd, l, lanes, rows), law, flown)
@@ -209,15 +334,32 @@ def lane_noise(i, Pl, NZ, TZ, F, noisy, active, flown, lanes) -> None:
     noise_block(flown, i, Pl, NZ, TZ, F, noisy, active, lanes)
 
 
+@lane_kernel(inline="always")
+def _integrated(live, rows, lanes):
+    """The two ranges of a flat state buffer's entries that the RK4 sums touch: rows
+    [0, live) (plant and the controller slots in use) and [NX, rows) (model states). The
+    slots in between are the controller's unused ones (``n_states``): their derivative is
+    zero (:func:`~quadtrack.controllers.registry.store_states`), so they stay 0 as in the
+    scalar engine, without 37 % of a paper group's RK4 sums and copies."""
+    L = lane_count(lanes)
+    return row_count(live) * L, NX * L, row_count(rows) * L
+
+
 @lane_kernel
-def _axpy(X, K, a, out) -> None:
-    for i in range(X.shape[0]):
+def _axpy(X, K, a, out, live, rows, lanes) -> None:
+    a0, b0, b1 = _integrated(live, rows, lanes)
+    for i in range(a0):
+        out[i] = X[i] + a * K[i]
+    for i in range(b0, b1):
         out[i] = X[i] + a * K[i]
 
 
 @lane_kernel
-def _rk4_sum(X, K0, K1, K2, K3, h, out) -> None:
-    for i in range(X.shape[0]):  # as fixed_step.rk4_step writes it
+def _rk4_sum(X, K0, K1, K2, K3, h, out, live, rows, lanes) -> None:
+    a0, b0, b1 = _integrated(live, rows, lanes)
+    for i in range(a0):  # as fixed_step.rk4_step writes it
+        out[i] = X[i] + h / 6.0 * (K0[i] + 2.0 * K1[i] + 2.0 * K2[i] + K3[i])
+    for i in range(b0, b1):
         out[i] = X[i] + h / 6.0 * (K0[i] + 2.0 * K1[i] + 2.0 * K2[i] + K3[i])
 
 
@@ -233,20 +375,10 @@ def lane_status(Xn, U, ref, LIMS, st_dom, st_cmd, rows, lanes) -> None:
         st_cmd[l] = _command_check(lane_column(U, l, lanes))
 
 
-@lane_kernel
-def _accept(X, Xn, active, lanes) -> None:
-    """X = Xn in the lanes still running (a stopped run keeps its last state)."""
-    L = lane_count(lanes)
-    n = X.shape[0] // L
-    for j in range(n):
-        for l in range(L):
-            X[j * L + l] = Xn[j * L + l] if active[l] > 0.5 else X[j * L + l]
-
-
 @kernel(_nrt=False)
 def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LIMS, t_final,
               settle_tol, wlo, whi, Wk, SI, acc, S, reason, t_end, active, noisy, measured,
-              rows, law, flown, lanes) -> None:
+              rows, live, law, flown, lanes, kind, full) -> None:
     """One group's runs from t = 0 to the end (step ``nsteps``) in lockstep.
 
     X (n·L) the lanes' initial states, flat; Pl, Cl, LIMS the lanes' P, C and limits, flat;
@@ -257,7 +389,11 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
     ``active`` (L,): 1 for a lane to run, 0 for a padding lane (its outputs are untouched).
     ``noisy`` (L,): 1 for a lane with random inputs (its samples are drawn when
     rk4_loop draws them, :func:`lane_noise`); ``measured``: the group's controllers read a
-    sensor model. ``lanes``: L (:class:`~.lane_jit.Lanes`).
+    sensor model. ``rows``, ``live``: the state's length and its rows the RK4 sums
+    integrate (:func:`_integrated`), :class:`~.lane_jit.LaneRows`. ``lanes``: L
+    (:class:`~.lane_jit.Lanes`). ``kind``: each stage's first
+    pass (:func:`stage_passes`); after an unsaturated pass in which a lane needed the
+    desaturation, the stage is evaluated again as ``full``.
     """
     L = lane_count(lanes)
     nL = X.shape[0]
@@ -281,6 +417,8 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
     ref_h = Wk[o + 20:o + 40].reshape((4, 5))
     ref_n = Wk[o + 40:o + 60].reshape((4, 5))
     reference_eval_call(ref_kind, RP, 0.0, ref)
+    for j in range(nL):  # the rows the RK4 sums do not write, equal in both buffers
+        Xn[j] = X[j]
     left = 0
     any_noisy = False
     for l in range(L):
@@ -298,19 +436,25 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
             lane_noise(i, Pl, NZ, TZ, F, noisy, active, flown, lanes)
         reference_eval_call(ref_kind, RP, t, ref)
         lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows, law,
-                   flown, lanes)
-        _axpy(X, K0, 0.5 * h, Xs)
+                   flown, lanes, kind)
+        if pass_code(kind) == PASS_UNSATURATED and _needs_full(A, active, lanes):
+            lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows,
+                       law, flown, lanes, full)
+        _axpy(X, K0, 0.5 * h, Xs, live, rows, lanes)
         reference_eval_call(ref_kind, RP, t + 0.5 * h, ref_h)
-        lane_stage(t + 0.5 * h, Xs, K1, U2, W2, A2, XM, NZ, measured, ref_h, Pl, Cl, O,
-                   plant_model, rows, law, flown, lanes)
-        _axpy(X, K1, 0.5 * h, Xs)
-        lane_stage(t + 0.5 * h, Xs, K2, U2, W2, A2, XM, NZ, measured, ref_h, Pl, Cl, O,
-                   plant_model, rows, law, flown, lanes)
-        _axpy(X, K2, h, Xs)
-        reference_eval_call(ref_kind, RP, t_next, ref_n)
-        lane_stage(t_next, Xs, K3, U2, W2, A2, XM, NZ, measured, ref_n, Pl, Cl, O, plant_model,
-                   rows, law, flown, lanes)
-        _rk4_sum(X, K0, K1, K2, K3, h, Xn)
+        for k in range(3):  # the later stages: at t + h/2 (twice), then at t + h
+            tk, rk = (t + 0.5 * h, ref_h) if k < 2 else (t_next, ref_n)
+            if k == 2:
+                reference_eval_call(ref_kind, RP, t_next, ref_n)
+            Kk = K1 if k == 0 else (K2 if k == 1 else K3)
+            lane_stage(tk, Xs, Kk, U2, W2, A2, XM, NZ, measured, rk, Pl, Cl, O, plant_model,
+                       rows, law, flown, lanes, kind)
+            if pass_code(kind) == PASS_UNSATURATED and _needs_full(A2, active, lanes):
+                lane_stage(tk, Xs, Kk, U2, W2, A2, XM, NZ, measured, rk, Pl, Cl, O,
+                           plant_model, rows, law, flown, lanes, full)
+            if k < 2:
+                _axpy(X, Kk, 0.5 * h if k == 0 else h, Xs, live, rows, lanes)
+        _rk4_sum(X, K0, K1, K2, K3, h, Xn, live, rows, lanes)
         lane_status(Xn, U, ref_n, LIMS, st_dom, st_cmd, rows, lanes)
         # the bookkeeping of fixed_step.rk4_loop, lane by lane
         for l in range(L):
@@ -325,13 +469,19 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
                 for j in range(4):
                     ul[j] = A[j * L + l]
                     wl[j] = W[j * L + l]
+                    if pass_code(kind) != PASS_FULL:  # the squared passes' ω²
+                        wl[j] = signed_speed(wl[j])
                 record_sample(acc[l], S[l], t, xl, ref, ul, wl, t_final[l], settle_tol[l],
                               wlo[l], whi[l])
             if done:
                 t_end[l] = t
                 active[l] = 0.0
                 left -= 1
-        _accept(X, Xn, active, lanes)
+        # the step's end state becomes the state in every lane, by swapping the buffers: a
+        # stopped run's lane flies on unobserved (its status, end time and metrics are
+        # kept; _needs_full ignores it), which costs less than keeping it (a masked copy
+        # LLVM left scalar, 8 % of a paper lane batch)
+        X, Xn = Xn, X
         i += 1
 
 
@@ -347,7 +497,7 @@ def workspace_size(n: int, L: int) -> int:
 @kernel(parallel=True)
 def lanes_kernel(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LIMS,
                  t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason, t_end, active, noisy,
-                 measured, rows, law, flown, lanes) -> None:
+                 measured, rows, live, law, flown, lanes, kind, full) -> None:
     """The groups of a batch in parallel (``prange`` over groups). Per group g (rows of the
     inputs): X[g], Pl[g], Cl[g], LIMS[g] … as in :func:`lane_loop`; every group shares
     law, models and options O (a :class:`~.lane_jit.LaneOptions`: one kernel per option
@@ -356,7 +506,7 @@ def lanes_kernel(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP,
         lane_loop(X[g], nsteps[g], dt[g], log_every[g], plant_model[g], Pl[g], Cl[g], O,
                   ref_kind[g], RP[g], LIMS[g], t_final[g], settle_tol[g], wlo[g], whi[g],
                   Wk[g], SI[g], acc[g], S[g], reason[g], t_end[g], active[g], noisy[g],
-                  measured[g] > 0.5, rows, law, flown, lanes)
+                  measured[g] > 0.5, rows, live, law, flown, lanes, kind, full)
 
 
 def lane_eligible(s) -> bool:
@@ -422,6 +572,8 @@ def _kernel_args(arrs: dict[str, np.ndarray], law, flown: Flown
     wlo, whi, active = np.empty((G, L)), np.empty((G, L)), np.zeros((G, L))
     noisy, measured = np.zeros((G, L)), np.zeros(G)
     first = np.array([m[0] for m in lanes])
+    # rows integrated: the plant's, the controller slots any of these runs uses
+    live = IXC + (int(arrs["n_states"].max()) if N else 0)
     for g, m in enumerate(lanes):
         idx = np.array(m + [m[0]] * (L - len(m)))
         X[g] = _flat(arrs["X0"][idx])
@@ -444,7 +596,8 @@ def _kernel_args(arrs: dict[str, np.ndarray], law, flown: Flown
     args = (X, arrs["nsteps"][first], arrs["dt"][first], arrs["log_every"][first],
             arrs["plant_model"][first], Pl, Cl, LaneOptions(arrs["O"][0]), arrs["ref_kind"][first],
             arrs["RP"][first], LIMS, t_final, settle_tol, wlo, whi, Wk, SI, acc, S, reason,
-            t_end, active, noisy, measured, LaneRows(n), law, flown, Lanes(L))
+            t_end, active, noisy, measured, LaneRows(n), LaneRows(live), law, flown, Lanes(L),
+            *stage_passes(flown))
     return args, (reason, t_end, acc, S), lanes
 
 
