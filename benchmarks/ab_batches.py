@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/ab_batches.py 39a0307                 # the paper's batch
     .venv/bin/python benchmarks/ab_batches.py 39a0307 --kind models --rounds 6
     .venv/bin/python benchmarks/ab_batches.py 39a0307 --kind geometric --scenario rigid
+    .venv/bin/python benchmarks/ab_batches.py 39a0307 --kind saturating --scenario circle_rigid
     .venv/bin/python benchmarks/ab_batches.py 59770fe --single --runs 20   # one run at a time
 
 On a shared host whose speed drifts by 2× within minutes, whole processes timed in pairs
@@ -30,7 +31,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-KINDS = ("paper", "models", "sensors", "geometric", "pid")
+KINDS = ("paper", "models", "sensors", "geometric", "pid", "saturating")
 
 
 def _base(pkg: str, scenario: str, kind: str):
@@ -42,6 +43,8 @@ def _base(pkg: str, scenario: str, kind: str):
     if kind in ("geometric", "pid"):
         base = base.with_(controller=qt.GeometricController() if kind == "geometric"
                           else qt.CascadedPIDController())
+    if kind == "saturating":  # rotors at their limit much of the time (hover needs 47.8)
+        base = base.with_(vehicle=base.vehicle.replace(omega_max=52.0))
     if kind == "sensors":  # motion-capture sensor errors alone
         sens = importlib.import_module(pkg + ".model.sensors")
         base = base.with_(sensors=sens.SensorModel.motion_capture())

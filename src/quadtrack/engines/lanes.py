@@ -429,15 +429,25 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
             left += 1
     h = dt
     i = 0
+    full_until = 0  # steps before it: each stage in the second pass alone
+    hold = 1  # steps of it after the next step that needs the desaturation
     while left > 0:
         t = i * dt
         t_next = (i + 1) * dt
         if any_noisy:  # the samples whose hold interval starts now
             lane_noise(i, Pl, NZ, TZ, F, noisy, active, flown, lanes)
         reference_eval_call(ref_kind, RP, t, ref)
-        lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows, law,
-                   flown, lanes, kind)
-        if pass_code(kind) == PASS_UNSATURATED and _needs_full(A, active, lanes):
+        two = pass_code(kind) == PASS_UNSATURATED  # this step: unsaturated pass first
+        if two and i < full_until:  # a lane needed the desaturation a few steps ago
+            two = False
+            lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows,
+                       law, flown, lanes, full)
+        else:
+            lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows,
+                       law, flown, lanes, kind)
+        tried = two
+        if two and _needs_full(A, active, lanes):
+            two = False
             lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows,
                        law, flown, lanes, full)
         _axpy(X, K0, 0.5 * h, Xs, live, rows, lanes)
@@ -447,13 +457,21 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
             if k == 2:
                 reference_eval_call(ref_kind, RP, t_next, ref_n)
             Kk = K1 if k == 0 else (K2 if k == 1 else K3)
-            lane_stage(tk, Xs, Kk, U2, W2, A2, XM, NZ, measured, rk, Pl, Cl, O, plant_model,
-                       rows, law, flown, lanes, kind)
-            if pass_code(kind) == PASS_UNSATURATED and _needs_full(A2, active, lanes):
+            if two:
+                lane_stage(tk, Xs, Kk, U2, W2, A2, XM, NZ, measured, rk, Pl, Cl, O,
+                           plant_model, rows, law, flown, lanes, kind)
+            if not two or _needs_full(A2, active, lanes):
+                two = False
                 lane_stage(tk, Xs, Kk, U2, W2, A2, XM, NZ, measured, rk, Pl, Cl, O,
                            plant_model, rows, law, flown, lanes, full)
             if k < 2:
                 _axpy(X, Kk, 0.5 * h if k == 0 else h, Xs, live, rows, lanes)
+        if tried:  # the unsaturated pass was tried this step
+            if two:
+                hold = 1
+            else:  # and a lane needed the desaturation: the second pass alone for a while
+                full_until = i + 1 + hold
+                hold = min(2 * hold, FULL_HOLD)
         _rk4_sum(X, K0, K1, K2, K3, h, Xn, live, rows, lanes)
         lane_status(Xn, U, ref_n, LIMS, st_dom, st_cmd, rows, lanes)
         # the bookkeeping of fixed_step.rk4_loop, lane by lane
@@ -486,6 +504,12 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
 
 
 _PAD = 72  # doubles between the workspace's state-sized buffers
+#: The most steps a group evaluates in the desaturating pass alone after a step in which a
+#: lane needed it: the hold doubles from 1 with every such step in a row (a group whose
+#: rotors saturate for a while pays one pass a stage, not two) and is 1 again after a step
+#: without (a sporadic saturation costs its stages twice, no more); measured in
+#: benchmarks/README.md, "The unsaturated pass".
+FULL_HOLD = 64
 
 
 def workspace_size(n: int, L: int) -> int:
