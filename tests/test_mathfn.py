@@ -23,8 +23,10 @@ from quadtrack.mathfn import (
     cos_lanes,
     float_bits,
     log_lanes,
+    sin_lanes,
     sincos,
     sincos_lanes,
+    tan_lanes,
     tanh,
     tanh_lanes,
 )
@@ -296,3 +298,32 @@ def test_lane_loops_of_the_branch_free_functions_vectorise():
     for f in (_tanh_many, _sincos_lanes_many, _log_lanes_many):
         asm = "\n".join(f.inspect_asm().values())
         assert re.search(r"\bv(fmadd|mul|add|div)\w*pd\s+[^\n]*%[yz]mm", asm), f
+
+
+@kernel(inline=False, cache=False)
+def _sin_tan_lanes_many(xs, s, t):
+    for i in range(xs.shape[0]):
+        s[i], t[i] = sin_lanes(xs[i]), tan_lanes(xs[i])
+
+
+@pytest.mark.parametrize("span", [1e-3, 1.0, 1.5, 10.0, 1e4])
+def test_sin_and_tan_lanes_against_libm(span):
+    """The lane variants' ``math.sin`` and ``math.tan`` (lane_jit.LANE_MATH; the geometric and
+    PID laws' attitude sines and tilt bound): sin within 2.3e-16 of libm (sincos_lanes'),
+    tan (sin/cos) within 4 ulp of libm (measured: 4.0, 3 at the 99.9th percentile) wherever
+    |cos x| > 1e-3, NaN for non-finite x."""
+    xs = np.random.default_rng(13).uniform(-span, span, 100_000)
+    s, t = np.empty_like(xs), np.empty_like(xs)
+    _sin_tan_lanes_many(xs, s, t)
+    assert np.abs(s - np.array([math.sin(v) for v in xs])).max() <= 2.3e-16
+    ok = np.abs(np.cos(xs)) > 1e-3
+    libm = np.array([math.tan(v) for v in xs[ok]])
+    assert (np.abs(t[ok] - libm) / np.spacing(np.abs(libm))).max() <= 4.0
+    edge = np.array([0.0, math.inf, -math.inf, math.nan])
+    s, t = np.empty_like(edge), np.empty_like(edge)
+    _sin_tan_lanes_many(edge, s, t)
+    assert s[0] == 0.0 and t[0] == 0.0
+    assert np.all(np.isnan(s[1:])) and np.all(np.isnan(t[1:]))
+    from quadtrack.engines import lane_jit
+
+    assert {"sin", "cos", "tan", "tanh"} <= set(lane_jit.LANE_MATH)

@@ -213,6 +213,20 @@ def cos_lanes(x: float) -> float:
     return sincos_lanes(x)[1]
 
 
+@kernel(inline=True)
+def sin_lanes(x: float) -> float:
+    """sin x without branches (:func:`sincos_lanes`'s sine)."""
+    return sincos_lanes(x)[0]
+
+
+@kernel(inline=True)
+def tan_lanes(x: float) -> float:
+    """tan x without branches: sin x / cos x of :func:`sincos_lanes` (within 4 ulp of libm
+    away from the poles, tests/test_mathfn.py)."""
+    s, c = sincos_lanes(x)
+    return s / c
+
+
 @intrinsic
 def float_bits(typingctx, x):
     """The IEEE-754 bits of a float64 as an int64 (a bit cast: no conversion, no call)."""

@@ -11,8 +11,11 @@ without writing any equation again:
   ``inline="always"`` and with every compiled function it reaches (globals, closure cells,
   the implementations of the package's overloads, :data:`quadtrack.jit.OVERLOADS`) replaced
   by its lane variant, recursively; ``math.tanh`` and :func:`~quadtrack.mathfn.tanh` become
-  :func:`~quadtrack.mathfn.tanh_lanes` (≤ 3 ulp) and :func:`~quadtrack.mathfn.sincos` becomes
-  :func:`~quadtrack.mathfn.sincos_lanes` (equal for |x| < 1e5).
+  :func:`~quadtrack.mathfn.tanh_lanes` (≤ 3 ulp), ``math.sin``, ``math.cos`` and
+  ``math.tan`` their inline forms (:data:`LANE_MATH`; ≤ 2.3e-16 of libm, tan ≤ 4 ulp) and
+  :func:`~quadtrack.mathfn.sincos` becomes :func:`~quadtrack.mathfn.sincos_lanes` (equal
+  for |x| < 1e5). :func:`lane_family` makes a second set of variants with some functions
+  replaced (the lane engine's unsaturated pass).
 * :class:`LaneColumnType`: run l's view of a flat struct-of-arrays buffer, element j of lane l
   at ``(off + j)·L + l`` with L a compile-time constant (:class:`Lanes`, carried by the
   column's type: a kernel is compiled for one lane count, :func:`lanes_for`). It supports what the
@@ -369,7 +372,13 @@ def _len(lc):
 # --- the same source, compiled inline and branch-free ---------------------------------------
 _MATH = types.ModuleType("math_lanes")  # ``math`` as the lane variants see it
 _MATH.__dict__.update({k: getattr(math, k) for k in dir(math) if not k.startswith("_")})
-_MATH.tanh = njit(inline="always", **_OPTS)(mathfn.tanh_lanes.py_func)
+#: ``math``'s elementary functions the lane variants compute inline and branch-free
+#: (:mod:`quadtrack.mathfn`): a libm call in a loop over the lanes is made lane by lane
+#: (the geometric and PID laws' attitude sines were half of their lane batches' time).
+LANE_MATH = {"tanh": mathfn.tanh_lanes, "sin": mathfn.sin_lanes, "cos": mathfn.cos_lanes,
+             "tan": mathfn.tan_lanes}
+for _name, _fn in LANE_MATH.items():
+    setattr(_MATH, _name, njit(inline="always", **_OPTS)(_fn.py_func))
 
 
 class LaneFamily:
