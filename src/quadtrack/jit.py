@@ -81,6 +81,28 @@ def register_constant(cls: type, numba_type: type, attr: str) -> None:
     unbox(numba_type)(lambda typ, obj, c: NativeValue(c.context.get_dummy_value()))
 
 
+def constant_value(numba_type: type, doc: str):
+    """A function of compiled code only that returns the ``value`` of its argument of type
+    ``numba_type`` (a :class:`ConstantType`) as a compile-time constant; ``doc`` its
+    docstring."""
+    from numba.extending import overload
+
+    def read(c):  # pragma: no cover - compiled only
+        raise NotImplementedError("compiled code only")
+    read.__doc__ = doc
+
+    @overload(read, inline="always")
+    def _read(c):
+        if isinstance(c, numba_type):
+            v = c.value
+
+            def impl(c):
+                return v
+            return impl
+        return None
+    return read
+
+
 def compiled_overload(stub):
     """``numba.extending.overload(stub, inline="always")``, recorded in :data:`OVERLOADS`
     (the one way the package gives a Python stub a compile-time implementation)."""

@@ -47,7 +47,7 @@ from numba.extending import (
 )
 
 from .. import mathfn
-from ..jit import FASTMATH, OVERLOADS, ConstantType, register_constant
+from ..jit import FASTMATH, OVERLOADS, ConstantType, constant_value, register_constant
 
 #: Lanes per group of a kernel without optional models: runs advancing in lockstep (8
 #: AVX-512 or 2 × 4 AVX2 doubles per instruction, unrolled four times).
@@ -106,20 +106,8 @@ class LaneRowsType(ConstantType):
 register_constant(LaneRows, LaneRowsType, "n")
 
 
-def row_count(rows):  # pragma: no cover - compiled only
-    """The int n of a :class:`LaneRows` (a constant of the compiled code)."""
-    raise NotImplementedError("compiled code only")
-
-
-@overload(row_count, inline="always")
-def _row_count(rows):
-    if isinstance(rows, LaneRowsType):
-        n = rows.value
-
-        def impl(rows):
-            return n
-        return impl
-    return None
+row_count = constant_value(LaneRowsType, "The int n of a :class:`LaneRows` (a constant of "
+                           "the compiled code).")
 
 
 class Lanes:
@@ -138,20 +126,8 @@ class LanesType(ConstantType):
 register_constant(Lanes, LanesType, "n")
 
 
-def lane_count(lanes):  # pragma: no cover - compiled only
-    """The int L of a :class:`Lanes` (a constant of the compiled code)."""
-    raise NotImplementedError("compiled code only")
-
-
-@overload(lane_count, inline="always")
-def _lane_count(lanes):
-    if isinstance(lanes, LanesType):
-        n = lanes.value
-
-        def impl(lanes):
-            return n
-        return impl
-    return None
+lane_count = constant_value(LanesType, "The int L of a :class:`Lanes` (a constant of the "
+                            "compiled code).")
 
 
 class LaneOptions:

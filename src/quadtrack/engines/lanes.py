@@ -52,7 +52,7 @@ from ..closedloop import (
     sensor_read,
 )
 from ..controllers.registry import law_held
-from ..jit import ConstantType, kernel, register_constant
+from ..jit import ConstantType, constant_value, kernel, register_constant
 from ..layout import (
     IXC,
     NNZ,
@@ -157,18 +157,8 @@ class StagePassType(ConstantType):
 register_constant(StagePass, StagePassType, "code")
 
 
-def pass_code(kind):  # pragma: no cover - compiled only
-    """The code of a :class:`StagePass`, a compile-time constant."""
-
-
-@overload(pass_code, inline="always")
-def _pass_code(kind):
-    if isinstance(kind, StagePassType):
-        v = kind.value
-
-        def impl(kind):
-            return v
-        return impl
+pass_code = constant_value(StagePassType, "The code of a :class:`StagePass` (a constant of "
+                           "the compiled code).")
 
 
 def stage_eval(kind, mode, t, x, xm, measured, x_tick, ref, plant_model, P, C, O, nz, u_cmd,
