@@ -423,8 +423,6 @@ def lane_variant(f, family: LaneFamily = _BASE):
     """The lane variant of the compiled function ``f`` in ``family`` (made once; see the
     module docstring)."""
     key = id(f)
-    if key in _OMITTED:
-        return _OMITTED[key]
     if key not in family.made:
         family.made[key] = None  # a recursion guard
         family.made[key] = njit(inline="always", **_OPTS)(_rewritten(f.py_func, family))
