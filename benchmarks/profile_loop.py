@@ -16,7 +16,7 @@ inlined), then the hottest instructions of the loop with the one before each (a 
 lands just after a slow instruction), disassembled by ``objdump``. Found this way
 (891ecc6): the paper law called with ≈ 55 arguments a stage, an allocation fast path out of
 line, zeroing loops compiled to AVX-512 scatters, square roots nobody read. Needs Linux
-``perf`` and ``objdump``; exit code 2 if they are missing.
+``perf``, ``objdump`` and ``nm``; exit code 2 if they are missing.
 """
 
 from __future__ import annotations
@@ -42,14 +42,37 @@ def _short(name: str) -> str:
     return re.sub(r"B\d+v\d+B.*", "", name)
 
 
-def _functions(cres) -> list[tuple[int, str]]:
-    """(address, name) of every function defined in the compiled loop's library."""
+def _sizes(cres) -> dict[str, int]:
+    """Bytes of machine code of each function in the compiled loop's library, from the
+    symbol table of its object code (``nm -S``); empty if that cannot be read."""
+    try:
+        obj = cres.library._get_compiled_object()
+    except Exception:  # object code not kept (a numba version without it)
+        return {}
+    with tempfile.NamedTemporaryFile(suffix=".o") as f:
+        f.write(obj)
+        f.flush()
+        text = subprocess.run(["nm", "-S", "--defined-only", f.name], capture_output=True,
+                              text=True).stdout
+    out = {}
+    for line in text.splitlines():
+        p = line.split(maxsplit=3)
+        if len(p) == 4 and p[2] in "TtWw":  # linked functions are weak (linkonce_odr)
+            out[p[3]] = int(p[1], 16)
+    return out
+
+
+def _functions(cres) -> list[tuple[int, str, int]]:
+    """(address, name, code size or 0 if unknown) of every function defined in the compiled
+    loop's library."""
+    sizes = _sizes(cres)
     out = []
     for f in cres.library._final_module.functions:
         if f.is_declaration:
             continue
         try:
-            out.append((cres.library.get_pointer_to_function(f.name), _short(f.name)))
+            out.append((cres.library.get_pointer_to_function(f.name), _short(f.name),
+                        sizes.get(f.name, 0)))
         except Exception:  # a symbol without code
             continue
     return sorted(a for a in out if a[0])
@@ -121,7 +144,7 @@ def main() -> int:
                     help="also write the profiled function's disassembly to FILE, with a "
                     "count of its vector and scalar floating-point instructions")
     args = ap.parse_args()
-    for tool in ("perf", "objdump"):
+    for tool in ("perf", "objdump", "nm"):
         if shutil.which(tool) is None:
             print(f"profile_loop: `{tool}` is not installed", file=sys.stderr)
             return 2
@@ -154,11 +177,11 @@ def main() -> int:
         per_call = 1
     cres = kern.overloads[kern.signatures[-1]]
     funcs = _functions(cres)
-    matches = [a for a, name in funcs if re.search(args.function, name)
+    matches = [a for a, name, _ in funcs if re.search(args.function, name)
                and not name.startswith(("_ZN7cpython", "cfunc"))]
     if not matches:
         print(f"profile_loop: no compiled function matches {args.function!r}: "
-              f"{sorted({n for _, n in funcs})}", file=sys.stderr)
+              f"{sorted({n for _, n, _ in funcs})}", file=sys.stderr)
         return 2
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "perf.data"
@@ -175,8 +198,11 @@ def main() -> int:
         perf.wait()
         ips = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip,sym,dso"],
                              capture_output=True, text=True).stdout.splitlines()
-    starts = [a for a, _ in funcs]
-    ends = {a: min([b for b in starts if b > a] + [_mapped_end(a)]) for a in matches}
+    starts = [a for a, _, _ in funcs]
+    size = {a: n for a, _, n in funcs}
+    # a function's code ends where its symbol says (else at the next function or mapping)
+    ends = {a: a + size[a] if size[a] else min([b for b in starts if b > a] + [_mapped_end(a)])
+            for a in matches}
     # of several compiled functions that match (one per signature), the most sampled
     hits = collections.Counter(next((a for a in matches if a <= int(p.split()[0], 16) < ends[a]),
                                     None) for p in ips if p.split())
