@@ -1,15 +1,18 @@
-"""This core's multiply-add peak and clock, measured: the ceiling the lane stage's
-operation count is compared with (benchmarks/README.md, "What stands between the lanes
-and 800 runs/s").
+"""This core's clock, its float64 latencies and its multiply-add peak, measured: the
+ceiling the lane stage's operation count is compared with (benchmarks/README.md, "What
+stands between the lanes and 800 runs/s").
 
     .venv/bin/python benchmarks/fma_peak.py
 
-Two compiled loops on one thread: a chain of dependent float64 additions (each waits for
-the last: its time is the adder's latency, 3 cycles on Zen 4, which gives the clock), and
-16 multiply-adds on each of 256 independent lanes (LLVM vectorises the lanes: 32 chains of
-8 doubles, enough to keep the FMA pipes full), which gives the multiply-add throughput in
-vector operations of 8 doubles a second. Best of five repeats; the VM has no hardware
-counters, so these two are what stands in for them.
+Three compiled chains of dependent float64 operations on one thread (an addition, a
+multiplication, a multiply-add: each waits for the last, so each takes its latency) and
+loops of independent multiply-adds over lanes that LLVM vectorises (8 doubles a zmm
+operation), in several shapes (multiply-adds a lane × lanes: a long chain per lane needs
+many lanes in flight to fill the pipes). The clock is taken from the multiply-add chain at
+4 cycles (Zen 4, Zen 5 and recent Intel cores alike); the other two latencies in cycles
+then name the core (an addition of 2 cycles is Zen 5, of 3 Zen 4). The peak is the best
+shape's rate, in vector operations a second and a cycle. Best of five repeats; the VM has
+no hardware counters, so these stand in for them.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import time
 import numpy as np
 from numba import njit
 
-FADD_LATENCY = 3  # cycles of a dependent float64 addition on Zen 4 (AMD's optimisation guide)
+FMA_LATENCY = 4  # cycles of a dependent float64 multiply-add (Zen 4, Zen 5: AMD's guides)
 
 
 @njit
@@ -31,15 +34,40 @@ def _adds(n: int) -> float:
     return x
 
 
+@njit
+def _muls(n: int) -> float:
+    x = 1.0
+    for _ in range(n):
+        x = x * 1.0000000001
+    return x
+
+
 @njit(fastmath={"contract"})
-def _fmas(X: np.ndarray, reps: int, m: float, c: float) -> np.ndarray:
-    for _ in range(reps):
-        for j in range(X.shape[0]):
-            v = X[j]
-            for _k in range(16):  # unrolled by LLVM: 16 dependent FMAs per lane
-                v = v * m + c
-            X[j] = v
-    return X
+def _fma_chain(n: int) -> float:
+    x = 1.0
+    for _ in range(n):
+        x = x * 0.999999 + 1e-7  # contracted to one multiply-add
+    return x
+
+
+def _fmas(depth: int):
+    """A loop of ``depth`` dependent multiply-adds on each of ``X``'s lanes (independent
+    across lanes: vectorised)."""
+
+    @njit(fastmath={"contract"})
+    def fmas(X: np.ndarray, reps: int, m: float, c: float) -> np.ndarray:
+        for _ in range(reps):
+            for j in range(X.shape[0]):
+                v = X[j]
+                for _k in range(depth):  # unrolled by LLVM
+                    v = v * m + c
+                X[j] = v
+        return X
+    return fmas
+
+
+#: (multiply-adds a lane, lanes): the throughput loop's shapes; the best one counts.
+SHAPES = ((16, 256), (8, 512), (4, 1024), (16, 1024))
 
 
 def _best(fn, *args) -> float:
@@ -54,18 +82,27 @@ def _best(fn, *args) -> float:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--adds", type=int, default=200_000_000)
-    ap.add_argument("--reps", type=int, default=200_000)
+    ap.add_argument("--chain", type=int, default=100_000_000, help="operations a chain")
+    ap.add_argument("--work", type=float, default=4e8, help="multiply-adds a shape")
     args = ap.parse_args()
-    ns_add = _best(_adds, args.adds) / args.adds * 1e9
-    ghz = FADD_LATENCY / ns_add
-    X = np.ones(256)
-    dt = _best(_fmas, X, args.reps, 0.999999, 1e-7)
-    zmm = args.reps * 256 * 16 / 8 / dt
-    print(f"dependent addition: {ns_add:.3f} ns -> clock {ghz:.2f} GHz "
-          f"(at {FADD_LATENCY} cycles of latency)")
-    print(f"multiply-adds: {zmm * 8 / 1e9:.1f} G float64/s = {zmm / 1e9:.2f} G 8-wide "
-          f"operations/s, {zmm / (ghz * 1e9):.2f} a cycle")
+    t_add, t_mul, t_fma = (_best(f, args.chain) / args.chain * 1e9
+                           for f in (_adds, _muls, _fma_chain))
+    ghz = FMA_LATENCY / t_fma
+    print(f"dependent chains: addition {t_add:.3f} ns, multiplication {t_mul:.3f} ns, "
+          f"multiply-add {t_fma:.3f} ns -> clock {ghz:.2f} GHz at {FMA_LATENCY} cycles a "
+          f"multiply-add; addition {t_add * ghz:.2f} cycles, multiplication "
+          f"{t_mul * ghz:.2f}")
+    best = 0.0
+    for depth, lanes in SHAPES:
+        X = np.ones(lanes)
+        reps = max(1, int(args.work / (depth * lanes)))
+        dt = _best(_fmas(depth), X, reps, 0.999999, 1e-7)
+        zmm = reps * lanes * depth / 8 / dt
+        best = max(best, zmm)
+        print(f"  {depth:2d} multiply-adds a lane x {lanes:4d} lanes: {zmm / 1e9:.2f} G "
+              f"8-wide operations/s, {zmm / (ghz * 1e9):.2f} a cycle")
+    print(f"multiply-add peak: {best / 1e9:.2f} G 8-wide operations/s = "
+          f"{best * 8 / 1e9:.1f} G float64/s, {best / (ghz * 1e9):.2f} a cycle")
     return 0
 
 

@@ -54,7 +54,7 @@ from ..jit import FASTMATH, OVERLOADS, ConstantType, constant_value, register_co
 LANES = 32
 #: Lanes per group of a kernel that flies optional models (motors, environment, sensors,
 #: noise): its group's working set (up to 33 state rows in eight buffers, P's model blocks,
-#: the noise samples) fits the 32 KB L1 at 8 lanes and not at 32; measured in
+#: the noise samples) fits the 48 KB L1 of a Zen 5 core at 8 lanes and not at 32; measured in
 #: benchmarks/README.md ("The lane count per kernel").
 LANES_MODELS = 8
 

@@ -1,0 +1,141 @@
+"""The lane stage's vectorised loop under a static pipeline model: is it bound by the
+machine's resources or by its own latency? (benchmarks/README.md, "What stands between the
+lanes and 800 runs/s").
+
+    .venv/bin/python benchmarks/stage_mca.py [--kind paper] [--avx2]
+
+The VM has no hardware counters, so what binds the stage cannot be read from the core.
+LLVM's machine-code analyser ``llvm-mca`` simulates a core's out-of-order pipeline on a
+block of instructions: this script compiles a lane batch of ``--kind`` (as ab_batches.py
+builds it) into a private, empty numba cache, takes the assembly of ``lane_stage`` (the
+pass flown first), cuts out its vectorised loop over the lanes (the largest block between a
+label and the last jump back to it; the loop's few branches dropped: a straight-line
+approximation) and runs llvm-mca on it for 1, 2 and 100 iterations. Printed: the loop's
+instruction count, the resource bound of an iteration (``Block RThroughput``: the busiest
+pipe's cycles), the cycles of one iteration alone (its own latency and window) and of an
+iteration in steady state, and how much of an iteration the next one hides (1 − steady /
+alone: 0 when one iteration must finish before the next can start).
+
+The installed llvm-mca (14) has no model of this host's core (Zen 5): the default compile
+(AVX-512) is analysed with the Ice Lake server model, ``--avx2`` recompiles for Zen 3
+(AVX2, ``NUMBA_CPU_NAME=znver3``) and uses the Zen 3 model. Both are proxies; what they
+agree on is the shape of the bound, not its cycles. Needs ``llvm-mca`` (or
+``llvm-mca-14``) on the path; exit code 2 without it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+#: numba's target for ``--avx2``: Zen 3's name and its features without AVX-512 (numba
+#: otherwise adds the host's features to a named CPU).
+ZEN3 = {"NUMBA_CPU_NAME": "znver3",
+        "NUMBA_CPU_FEATURES": "+avx2,+fma,+avx,+sse4.2,+sse4.1,+ssse3,+popcnt,+bmi,+bmi2,"
+                              "+f16c,+lzcnt,+movbe,-avx512f"}
+
+
+def _mca() -> str | None:
+    return shutil.which("llvm-mca") or shutil.which("llvm-mca-14")
+
+
+def loop_body(asm: str) -> list[str]:
+    """The instructions of the largest loop of one function's assembly ``asm``: from a
+    label to the last jump back to it, without directives, labels and jumps."""
+    lines = asm.splitlines()
+    label_at = {m.group(1): i for i, s in enumerate(lines)
+                if (m := re.match(r"^(\.LBB\d+_\d+):", s))}
+    best: tuple[int, int, int] = (0, 0, 0)
+    for i, s in enumerate(lines):
+        m = re.match(r"^\s+j[a-z]+\s+(\.LBB\d+_\d+)", s)
+        if m and m.group(1) in label_at and label_at[m.group(1)] < i:
+            a = label_at[m.group(1)]
+            vec = sum(1 for t in lines[a:i] if "mm" in t)
+            best = max(best, (vec, a, i))
+    _, a, b = best
+    out = []
+    for s in lines[a:b + 1]:
+        t = s.strip()
+        if not t or t.startswith((".", "#")) or t.endswith(":") or re.match(r"j[a-z]+\s", t):
+            continue
+        out.append(t)
+    return out
+
+
+def _run_mca(tool: str, cpu: str, body: Path, iterations: int) -> dict[str, float]:
+    text = subprocess.run([tool, f"-mcpu={cpu}", f"-iterations={iterations}", str(body)],
+                          capture_output=True, text=True)
+    if text.returncode != 0:
+        raise RuntimeError(text.stderr.strip().splitlines()[0] if text.stderr else "llvm-mca")
+    out = {}
+    for key in ("Total Cycles", "Block RThroughput", "Instructions"):
+        m = re.search(rf"{key}:\s+([\d.]+)", text.stdout)
+        out[key] = float(m.group(1)) if m else float("nan")
+    return out
+
+
+def _inner(args: argparse.Namespace) -> int:
+    from ab_batches import _runs
+
+    from quadtrack.engines import run_batch
+    from quadtrack.engines.lanes import lane_stage
+
+    run_batch(_runs("quadtrack", args.scenario, args.kind, 40), engine="lanes")
+    sigs = [s for s in lane_stage.signatures]
+    # the pass flown first: the unsaturated one where the kernel has it (StagePass(1))
+    sig = next((s for s in sigs if str(s[-1]) == "StagePass(1)"), sigs[-1])
+    asm = lane_stage.inspect_asm(sig)
+    name = next(n for n in re.findall(r"^(_ZN9quadtrack\S*lane_stage\S*):", asm, re.M))
+    func = asm[asm.index(name + ":"):]
+    end = re.search(r"^_ZN7cpython|^cfunc\.", func, re.M)
+    body = loop_body(func[:end.start()] if end else func)
+    tool = _mca()
+    cpu = "znver3" if args.avx2 else "icelake-server"
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "loop.s"
+        path.write_text("\n".join(body) + "\n")
+        one, two, many = (_run_mca(tool, cpu, path, n) for n in (1, 2, 100))
+    width = "ymm (AVX2)" if args.avx2 else "zmm (AVX-512)"
+    steady = many["Total Cycles"] / 100
+    print(f"lane_stage of {args.kind} ({sig[-1]}), {width}, llvm-mca -mcpu={cpu}:")
+    print(f"  loop body: {len(body)} instructions an iteration")
+    print(f"  resource bound: {one['Block RThroughput']:.0f} cycles an iteration")
+    print(f"  one iteration alone: {one['Total Cycles']:.0f} cycles; two: "
+          f"{two['Total Cycles']:.0f}; steady state: {steady:.0f} an iteration")
+    print(f"  steady state / resource bound: {steady / one['Block RThroughput']:.2f}; "
+          f"of an iteration the next one hides: {1 - steady / one['Total Cycles']:.0%}")
+    return 0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--kind", default="paper", help="as ab_batches.py (default paper)")
+    ap.add_argument("--scenario", default="paper")
+    ap.add_argument("--avx2", action="store_true",
+                    help="compile for Zen 3 (AVX2) and analyse with the Zen 3 model")
+    ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if _mca() is None:
+        print("stage_mca: `llvm-mca` is not installed", file=sys.stderr)
+        return 2
+    if args.inner:
+        return _inner(args)
+    with tempfile.TemporaryDirectory() as cache:  # a private, empty cache: code to inspect
+        env = dict(os.environ, QUADTRACK_NUMBA_CACHE=cache, NUMBA_CACHE_DIR=cache)
+        if args.avx2:
+            env.update(ZEN3)
+        return subprocess.run([sys.executable, __file__, *sys.argv[1:], "--inner"],
+                              env=env).returncode
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
