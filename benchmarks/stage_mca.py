@@ -2,7 +2,7 @@
 machine's resources or by its own latency? (benchmarks/README.md, "What stands between the
 lanes and 800 runs/s").
 
-    .venv/bin/python benchmarks/stage_mca.py [--kind paper] [--avx2]
+    .venv/bin/python benchmarks/stage_mca.py [--kind paper] [--avx2] [--llvm-option OPT]
 
 The VM has no hardware counters, so what binds the stage cannot be read from the core.
 LLVM's machine-code analyser ``llvm-mca`` simulates a core's out-of-order pipeline on a
@@ -14,13 +14,18 @@ approximation) and runs llvm-mca on it for 1, 2 and 100 iterations. Printed: the
 instruction count, the resource bound of an iteration (``Block RThroughput``: the busiest
 pipe's cycles), the cycles of one iteration alone (its own latency and window) and of an
 iteration in steady state, and how much of an iteration the next one hides (1 − steady /
-alone: 0 when one iteration must finish before the next can start).
+alone: 0 when one iteration must finish before the next can start). Then the same stage is
+timed alone on the host (a compiled loop calling it on one group of 32 runs, its state read
+from 16 rotating copies so nothing is loop-invariant; the clock from a dependent
+multiply-add chain, `fma_peak.py`), in cycles per 8 lanes, beside the model's.
 
-The installed llvm-mca (14) has no model of this host's core (Zen 5): the default compile
-(AVX-512) is analysed with the Ice Lake server model, ``--avx2`` recompiles for Zen 3
-(AVX2, ``NUMBA_CPU_NAME=znver3``) and uses the Zen 3 model. Both are proxies; what they
-agree on is the shape of the bound, not its cycles. Needs ``llvm-mca`` (or
-``llvm-mca-14``) on the path; exit code 2 without it.
+The newest llvm-mca on the path is used. The default compile (AVX-512) is analysed with
+the ``znver5`` model where that llvm-mca has one (LLVM 19 and later, e.g. Debian's
+``llvm-19``: in LLVM 19 it is Zen 4's scheduling, one 512-bit multiply-add a cycle where
+Zen 5 has two), else with the Ice Lake server model (LLVM 14, this image's own);
+``--avx2`` recompiles for Zen 3 (AVX2, ``NUMBA_CPU_NAME=znver3``) and uses the Zen 3
+model. All are proxies for this core; what they agree on is the shape of the bound, not
+its cycles. Needs ``llvm-mca`` or ``llvm-mca-NN`` on the path; exit code 2 without it.
 """
 
 from __future__ import annotations
@@ -45,7 +50,18 @@ ZEN3 = {"NUMBA_CPU_NAME": "znver3",
 
 
 def _mca() -> str | None:
-    return shutil.which("llvm-mca") or shutil.which("llvm-mca-14")
+    """The newest ``llvm-mca`` on the path (``llvm-mca-NN`` or plain)."""
+    for v in range(30, 9, -1):
+        if (tool := shutil.which(f"llvm-mca-{v}")) is not None:
+            return tool
+    return shutil.which("llvm-mca")
+
+
+def _zmm_model(tool: str) -> str:
+    """The model for the host's AVX-512 code: ``znver5`` where this llvm-mca has it (LLVM
+    19 and later; LLVM 19 gives it Zen 4's scheduling), else Ice Lake server's."""
+    cpus = subprocess.run([tool, "-mcpu=help"], capture_output=True, text=True)
+    return "znver5" if "znver5" in cpus.stdout + cpus.stderr else "icelake-server"
 
 
 def loop_body(asm: str) -> list[str]:
@@ -71,6 +87,50 @@ def loop_body(asm: str) -> list[str]:
     return out
 
 
+def _time_stage(kind: str, scenario: str, reps: int = 100_000) -> tuple[float, float]:
+    """(ns a lane and evaluation, GHz) of ``lane_stage`` alone on one group of runs of
+    ``kind``, best of five, and the clock measured just after."""
+    import numpy as np
+    from ab_batches import _runs
+    from fma_peak import FMA_LATENCY, _best, _fma_chain
+
+    from quadtrack.engines import controller_law
+    from quadtrack.engines import lanes as ln
+    from quadtrack.engines.batch import pack
+    from quadtrack.engines.lane_jit import lane_kernel
+    from quadtrack.layout import NNZ
+    from quadtrack.references import reference_eval_call
+
+    runs = _runs("quadtrack", scenario, kind, 32)
+    arrs = pack(runs)
+    flown = ln.lane_flown(arrs)
+    args, _, _ = ln._kernel_args(arrs, controller_law(runs[0].controller), flown)
+    X, pm, Pl, Cl, O, rk, RP = (args[0], args[4], args[5], args[6], args[7], args[8],
+                                args[9])
+    rows, law, lanes, kind_pass = args[24], args[26], args[28], args[29]
+    L = lanes.n
+    n = X.shape[1] // L
+    ref = np.zeros((4, 5))
+    reference_eval_call(int(rk[0]), RP[0], 0.5, ref)
+
+    @lane_kernel
+    def drive(reps, XB, KB, U, W, A, XM, NZ, ref, Pl, Cl, O, pm, rows, law, flown, lanes,
+              kind):
+        for r in range(reps):
+            b = r % XB.shape[0]
+            ln.lane_stage(0.5, XB[b], KB[b], U, W, A, XM, NZ, False, ref, Pl, Cl, O, pm,
+                          rows, law, flown, lanes, kind)
+
+    XB, KB = np.tile(X[0], (16, 1)), np.zeros((16, n * L))
+    U, W, A = np.zeros(4 * L), np.zeros(4 * L), np.zeros(4 * L)
+    a = (XB, KB, U, W, A, np.zeros(n * L), np.zeros(NNZ * L), ref, Pl[0].copy(),
+         Cl[0].copy(), O, int(pm[0]), rows, law, flown, lanes, kind_pass)
+    best = _best(drive, reps, *a)
+    chain = 20_000_000
+    ghz = FMA_LATENCY / (_best(_fma_chain, chain) / chain * 1e9)
+    return best / (reps * L) * 1e9, ghz
+
+
 def _run_mca(tool: str, cpu: str, body: Path, iterations: int) -> dict[str, float]:
     text = subprocess.run([tool, f"-mcpu={cpu}", f"-iterations={iterations}", str(body)],
                           capture_output=True, text=True)
@@ -84,13 +144,17 @@ def _run_mca(tool: str, cpu: str, body: Path, iterations: int) -> dict[str, floa
 
 
 def _inner(args: argparse.Namespace) -> int:
+    import llvmlite.binding as llb
+
+    for opt in args.llvm_option:  # before anything is compiled
+        llb.set_option("", opt)
     from ab_batches import _runs
 
     from quadtrack.engines import run_batch
     from quadtrack.engines.lanes import lane_stage
 
     run_batch(_runs("quadtrack", args.scenario, args.kind, 40), engine="lanes")
-    sigs = [s for s in lane_stage.signatures]
+    sigs = list(lane_stage.signatures)
     # the pass flown first: the unsaturated one where the kernel has it (StagePass(1))
     sig = next((s for s in sigs if str(s[-1]) == "StagePass(1)"), sigs[-1])
     asm = lane_stage.inspect_asm(sig)
@@ -99,20 +163,26 @@ def _inner(args: argparse.Namespace) -> int:
     end = re.search(r"^_ZN7cpython|^cfunc\.", func, re.M)
     body = loop_body(func[:end.start()] if end else func)
     tool = _mca()
-    cpu = "znver3" if args.avx2 else "icelake-server"
+    cpu = "znver3" if args.avx2 else _zmm_model(tool)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "loop.s"
         path.write_text("\n".join(body) + "\n")
         one, two, many = (_run_mca(tool, cpu, path, n) for n in (1, 2, 100))
     width = "ymm (AVX2)" if args.avx2 else "zmm (AVX-512)"
     steady = many["Total Cycles"] / 100
-    print(f"lane_stage of {args.kind} ({sig[-1]}), {width}, llvm-mca -mcpu={cpu}:")
+    extra = f", LLVM options {' '.join(args.llvm_option)}" if args.llvm_option else ""
+    print(f"lane_stage of {args.kind} ({sig[-1]}), {width}, llvm-mca -mcpu={cpu}{extra}:")
     print(f"  loop body: {len(body)} instructions an iteration")
     print(f"  resource bound: {one['Block RThroughput']:.0f} cycles an iteration")
     print(f"  one iteration alone: {one['Total Cycles']:.0f} cycles; two: "
           f"{two['Total Cycles']:.0f}; steady state: {steady:.0f} an iteration")
     print(f"  steady state / resource bound: {steady / one['Block RThroughput']:.2f}; "
           f"of an iteration the next one hides: {1 - steady / one['Total Cycles']:.0%}")
+    if not args.avx2:  # the host's own code: time it
+        ns, ghz = _time_stage(args.kind, args.scenario)
+        print(f"measured on this host, the stage alone: {ns:.2f} ns a lane and evaluation "
+              f"at {ghz:.2f} GHz = {ns * ghz:.1f} cycles a lane, {ns * ghz * 8:.0f} per 8 "
+              f"lanes")
     return 0
 
 
@@ -122,6 +192,9 @@ def main() -> int:
     ap.add_argument("--scenario", default="paper")
     ap.add_argument("--avx2", action="store_true",
                     help="compile for Zen 3 (AVX2) and analyse with the Zen 3 model")
+    ap.add_argument("--llvm-option", action="append", default=[], metavar="OPT",
+                    help="an LLVM command-line option for this compile (repeatable), e.g. "
+                    "-force-vector-interleave=2")
     ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if _mca() is None:
