@@ -31,6 +31,7 @@ its cycles. Needs ``llvm-mca`` or ``llvm-mca-NN`` on the path; exit code 2 witho
 from __future__ import annotations
 
 import argparse
+import inspect
 import os
 import re
 import shutil
@@ -105,13 +106,12 @@ def _time_stage(kind: str, scenario: str, reps: int = 100_000) -> tuple[float, f
     arrs = pack(runs)
     flown = ln.lane_flown(arrs)
     args, _, _ = ln._kernel_args(arrs, controller_law(runs[0].controller), flown)
-    X, pm, Pl, Cl, O, rk, RP = (args[0], args[4], args[5], args[6], args[7], args[8],
-                                args[9])
-    rows, law, lanes, kind_pass = args[24], args[26], args[28], args[29]
+    k = dict(zip(inspect.signature(ln.lanes_kernel.py_func).parameters, args, strict=True))
+    X, lanes = k["X"], k["lanes"]
     L = lanes.n
     n = X.shape[1] // L
     ref = np.zeros((4, 5))
-    reference_eval_call(int(rk[0]), RP[0], 0.5, ref)
+    reference_eval_call(int(k["ref_kind"][0]), k["RP"][0], 0.5, ref)
 
     @lane_kernel
     def drive(reps, XB, KB, U, W, A, XM, NZ, ref, Pl, Cl, O, pm, rows, law, flown, lanes,
@@ -123,8 +123,9 @@ def _time_stage(kind: str, scenario: str, reps: int = 100_000) -> tuple[float, f
 
     XB, KB = np.tile(X[0], (16, 1)), np.zeros((16, n * L))
     U, W, A = np.zeros(4 * L), np.zeros(4 * L), np.zeros(4 * L)
-    a = (XB, KB, U, W, A, np.zeros(n * L), np.zeros(NNZ * L), ref, Pl[0].copy(),
-         Cl[0].copy(), O, int(pm[0]), rows, law, flown, lanes, kind_pass)
+    a = (XB, KB, U, W, A, np.zeros(n * L), np.zeros(NNZ * L), ref, k["Pl"][0].copy(),
+         k["Cl"][0].copy(), k["O"], int(k["plant_model"][0]), k["rows"], k["law"], flown,
+         lanes, k["kind"])
     best = _best(drive, reps, *a)
     chain = 20_000_000
     ghz = FMA_LATENCY / (_best(_fma_chain, chain) / chain * 1e9)
@@ -137,7 +138,7 @@ def _run_mca(tool: str, cpu: str, body: Path, iterations: int) -> dict[str, floa
     if text.returncode != 0:
         raise RuntimeError(text.stderr.strip().splitlines()[0] if text.stderr else "llvm-mca")
     out = {}
-    for key in ("Total Cycles", "Block RThroughput", "Instructions"):
+    for key in ("Total Cycles", "Block RThroughput"):
         m = re.search(rf"{key}:\s+([\d.]+)", text.stdout)
         out[key] = float(m.group(1)) if m else float("nan")
     return out
@@ -158,8 +159,8 @@ def _inner(args: argparse.Namespace) -> int:
     # the pass flown first: the unsaturated one where the kernel has it (StagePass(1))
     sig = next((s for s in sigs if str(s[-1]) == "StagePass(1)"), sigs[-1])
     asm = lane_stage.inspect_asm(sig)
-    name = next(n for n in re.findall(r"^(_ZN9quadtrack\S*lane_stage\S*):", asm, re.M))
-    func = asm[asm.index(name + ":"):]
+    start = re.search(r"^_ZN9quadtrack\S*lane_stage\S*:", asm, re.M)
+    func = asm[start.start():]
     end = re.search(r"^_ZN7cpython|^cfunc\.", func, re.M)
     body = loop_body(func[:end.start()] if end else func)
     tool = _mca()
