@@ -15,6 +15,13 @@ are built with each package, both kernels are compiled or loaded first, and then
 (median and max of the rounds) and the median of the per-round ratios new / old.
 ``--single`` times ``run_rk4`` of the scenario itself, ``--runs`` times per round, instead
 of a batch (issue 11: "the ideal paper run stays within 5 % of today's time").
+``--old-llvm-option OPT`` compiles the older copy under an LLVM option, afresh (``old`` =
+HEAD: an option's A/B; the printed ratio is then default / option).
+
+Time code in one process against another, never two processes against each other: on
+this VM the same code runs ≈ 14 or ≈ 19–21 ns a lane and stage depending on the process
+and the hour (benchmarks/README.md, "Two speeds of one code"), which alternating both
+copies inside one process cancels.
 """
 
 from __future__ import annotations
@@ -88,6 +95,16 @@ def _single(eng, run, n: int):
 def _measure(args: argparse.Namespace) -> int:
     fns = {}
     for pkg in ("quadtrack", "quadtrack_b"):
+        if pkg == "quadtrack_b" and args.old_llvm_option:
+            # the older copy compiled under these LLVM options (global to the process: set
+            # once the newer copy's kernels are ready) into a private, empty cache, which
+            # its package reads when it is imported (its numba cache is keyed by source,
+            # not by options: a shared directory would hand it default-option code)
+            import llvmlite.binding as llb
+
+            os.environ["QUADTRACK_NUMBA_CACHE"] = tempfile.mkdtemp(prefix="ab_llvm_")
+            for opt in args.old_llvm_option:
+                llb.set_option("", opt)
         eng = importlib.import_module(pkg + ".engines")
         try:
             runs = ([_base(pkg, args.scenario, args.kind)] if args.single
@@ -138,6 +155,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--engine", choices=("lanes", "scalar", "auto"), default="lanes")
     ap.add_argument("--single", action="store_true",
                     help="time run_rk4 of one run (--runs per round) instead of a batch")
+    ap.add_argument("--old-llvm-option", action="append", default=[], metavar="OPT",
+                    help="compile the older copy with this LLVM option (e.g. "
+                         "-misched=ilpmax; repeatable), freshly; with 'old' = HEAD the ratio is "
+                         "the default's speed over the option's")
     ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.runs < 4 or args.rounds < 2:

@@ -113,7 +113,7 @@ def _time_stage(kind: str, scenario: str, reps: int = 100_000) -> tuple[float, f
     ref = np.zeros((4, 5))
     reference_eval_call(int(k["ref_kind"][0]), k["RP"][0], 0.5, ref)
 
-    @lane_kernel
+    @lane_kernel(cache=False)  # its code embeds the stage: a cached copy would be stale
     def drive(reps, XB, KB, U, W, A, XM, NZ, ref, Pl, Cl, O, pm, rows, law, flown, lanes,
               kind):
         for r in range(reps):
