@@ -88,12 +88,14 @@ def loop_body(asm: str) -> list[str]:
     return out
 
 
-def _time_stage(kind: str, scenario: str, reps: int = 100_000) -> tuple[float, float]:
-    """(ns a lane and evaluation, GHz) of ``lane_stage`` alone on one group of runs of
-    ``kind``, best of five, and the clock measured just after."""
+def stage_timer(kind: str, scenario: str):
+    """A function ``reps -> ns a lane and evaluation`` (best of five) of ``lane_stage`` alone
+    on one group of 32 runs of ``kind``: its state read from 16 rotating copies (with one
+    fixed copy LLVM hoists work out of the loop), the driving loop compiled afresh (numba
+    would key a cached copy by this file alone and keep the first stage it embedded)."""
     import numpy as np
     from ab_batches import _runs
-    from fma_peak import FMA_LATENCY, _best, _fma_chain
+    from fma_peak import _best
 
     from quadtrack.engines import controller_law
     from quadtrack.engines import lanes as ln
@@ -113,7 +115,7 @@ def _time_stage(kind: str, scenario: str, reps: int = 100_000) -> tuple[float, f
     ref = np.zeros((4, 5))
     reference_eval_call(int(k["ref_kind"][0]), k["RP"][0], 0.5, ref)
 
-    @lane_kernel(cache=False)  # its code embeds the stage: a cached copy would be stale
+    @lane_kernel(cache=False)
     def drive(reps, XB, KB, U, W, A, XM, NZ, ref, Pl, Cl, O, pm, rows, law, flown, lanes,
               kind):
         for r in range(reps):
@@ -126,10 +128,21 @@ def _time_stage(kind: str, scenario: str, reps: int = 100_000) -> tuple[float, f
     a = (XB, KB, U, W, A, np.zeros(n * L), np.zeros(NNZ * L), ref, k["Pl"][0].copy(),
          k["Cl"][0].copy(), k["O"], int(k["plant_model"][0]), k["rows"], k["law"], flown,
          lanes, k["kind"])
-    best = _best(drive, reps, *a)
+
+    def timed(reps: int) -> float:
+        return _best(drive, reps, *a) / (reps * L) * 1e9
+    return timed
+
+
+def _time_stage(kind: str, scenario: str, reps: int = 100_000) -> tuple[float, float]:
+    """(ns a lane and evaluation, GHz) of ``lane_stage`` alone (:func:`stage_timer`) and the
+    clock measured just after."""
+    from fma_peak import FMA_LATENCY, _best, _fma_chain
+
+    ns = stage_timer(kind, scenario)(reps)
     chain = 20_000_000
     ghz = FMA_LATENCY / (_best(_fma_chain, chain) / chain * 1e9)
-    return best / (reps * L) * 1e9, ghz
+    return ns, ghz
 
 
 def _run_mca(tool: str, cpu: str, body: Path, iterations: int) -> dict[str, float]:
