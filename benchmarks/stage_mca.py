@@ -117,17 +117,17 @@ def stage_timer(kind: str, scenario: str):
 
     @lane_kernel(cache=False)
     def drive(reps, XB, KB, U, W, A, XM, NZ, ref, Pl, Cl, O, pm, rows, law, flown, lanes,
-              kind):
+              kind, active):
         for r in range(reps):
             b = r % XB.shape[0]
             ln.lane_stage(0.5, XB[b], KB[b], U, W, A, XM, NZ, False, ref, Pl, Cl, O, pm,
-                          rows, law, flown, lanes, kind)
+                          rows, law, flown, lanes, kind, active)
 
     XB, KB = np.tile(X[0], (16, 1)), np.zeros((16, n * L))
     U, W, A = np.zeros(4 * L), np.zeros(4 * L), np.zeros(4 * L)
     a = (XB, KB, U, W, A, np.zeros(n * L), np.zeros(NNZ * L), ref, k["Pl"][0].copy(),
          k["Cl"][0].copy(), k["O"], int(k["plant_model"][0]), k["rows"], k["law"], flown,
-         lanes, k["kind"])
+         lanes, k["kind"], np.ones(L))
 
     def timed(reps: int) -> float:
         return _best(drive, reps, *a) / (reps * L) * 1e9

@@ -193,19 +193,6 @@ def stage_passes(flown: Flown) -> tuple[StagePass, StagePass]:
     return StagePass(PASS_SQUARED), StagePass(PASS_SQUARED)
 
 
-@lane_kernel
-def _needs_full(A, active, lanes) -> bool:
-    """True if a running lane's produced thrust (row 0 of A) is NaN after the unsaturated
-    pass: its command needed desaturation (or its run is non-finite), so the stage is
-    evaluated again with the desaturation (the other lanes' numbers are the same either
-    way). A stopped lane does not count: its state flies on unobserved (it may well
-    saturate or diverge) and would otherwise double every later stage of its group."""
-    bad = False
-    for l in range(lane_count(lanes)):
-        bad = bad | ((A[l] != A[l]) & (active[l] > 0.5))
-    return bad
-
-
 def sensors_flown(flown):  # pragma: no cover - compiled only
     """True if ``flown`` flies sensor errors, as a compile-time constant."""
 
@@ -222,7 +209,7 @@ def _sensors_flown(flown):
 
 @lane_kernel
 def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows, law,
-               flown, lanes, kind) -> None:
+               flown, lanes, kind, active) -> bool:
     """Kd = ẋ(t, Xs) for every lane (one RK4 stage; fills the lanes' command U, rotor speeds
     W and produced wrench A). Flat struct-of-arrays: row j of lane l at j·L + l; ``rows``
     the state's length as a compile-time constant (:class:`~.lane_jit.LaneRows`). As
@@ -234,7 +221,14 @@ def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model
     unmeasured path), and XM is filled in a loop of its own: whether the law reads XM or
     Xs is then known to the compiler, and XM is not written and read in the loop that
     evaluates the closed loop (either kept that loop from vectorising with the
-    environment models on). ``kind``: the pass (:class:`StagePass`)."""
+    environment models on). ``kind``: the pass (:class:`StagePass`).
+
+    Returns True if a running lane's produced thrust (row 0 of A) is NaN: after the
+    unsaturated pass its command needed desaturation (or its run is non-finite), so the
+    stage is evaluated again with the desaturation (the other lanes' numbers are the same
+    either way). Tested in the same loop (a pass of its own cost 3.6 % of a paper batch). A
+    stopped lane (``active`` 0) does not count: its state flies on unobserved (it may well
+    saturate or diverge) and would otherwise double every later stage of its group."""
     L = lane_count(lanes)
     sensed = sensors_flown(flown)
     if sensed:
@@ -245,6 +239,7 @@ def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model
             else:
                 for j in range(x.shape[0]):
                     xm[j] = x[j]
+    bad = False
     for l in range(L):
         x, xm = lane_column(Xs, l, lanes, rows), lane_column(XM, l, lanes, rows)
         stage_eval(kind, MODE_FRESH, t, x, xm, MEASURE_NOISY if sensed else MEASURE_TRUTH, x,
@@ -252,6 +247,8 @@ def lane_stage(t, Xs, Kd, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model
                    lane_column(NZ, l, lanes), lane_column(U, l, lanes),
                    lane_column(W, l, lanes), lane_column(A, l, lanes),
                    lane_column(Kd, l, lanes, rows), law, flown)
+        bad = bad | ((A[l] != A[l]) & (active[l] > 0.5))
+    return bad
 
 
 def noise_block(flown, i, Pl, NZ, TZ, F, noisy, active, lanes):  # pragma: no cover
@@ -426,20 +423,22 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
         t_next = (i + 1) * dt
         if any_noisy:  # the samples whose hold interval starts now
             lane_noise(i, Pl, NZ, TZ, F, noisy, active, flown, lanes)
-        reference_eval_call(ref_kind, RP, t, ref)
+        # ref: the reference at t, the previous step's ref_n (at (i + 1)·dt: the same
+        # product, so the same numbers) or, at step 0, evaluated before the loop
         two = pass_code(kind) == PASS_UNSATURATED  # this step: unsaturated pass first
+        bad = False
         if two and i < full_until:  # a lane needed the desaturation a few steps ago
             two = False
             lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows,
-                       law, flown, lanes, full)
+                       law, flown, lanes, full, active)
         else:
-            lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows,
-                       law, flown, lanes, kind)
+            bad = lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model,
+                             rows, law, flown, lanes, kind, active)
         tried = two
-        if two and _needs_full(A, active, lanes):
+        if two and bad:
             two = False
             lane_stage(t, X, K0, U, W, A, XM, NZ, measured, ref, Pl, Cl, O, plant_model, rows,
-                       law, flown, lanes, full)
+                       law, flown, lanes, full, active)
         _axpy(X, K0, 0.5 * h, Xs, live, rows, lanes)
         reference_eval_call(ref_kind, RP, t + 0.5 * h, ref_h)
         for k in range(3):  # the later stages: at t + h/2 (twice), then at t + h
@@ -447,13 +446,14 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
             if k == 2:
                 reference_eval_call(ref_kind, RP, t_next, ref_n)
             Kk = K1 if k == 0 else (K2 if k == 1 else K3)
+            bad = False
             if two:
-                lane_stage(tk, Xs, Kk, U2, W2, A2, XM, NZ, measured, rk, Pl, Cl, O,
-                           plant_model, rows, law, flown, lanes, kind)
-            if not two or _needs_full(A2, active, lanes):
+                bad = lane_stage(tk, Xs, Kk, U2, W2, A2, XM, NZ, measured, rk, Pl, Cl, O,
+                                 plant_model, rows, law, flown, lanes, kind, active)
+            if not two or bad:
                 two = False
                 lane_stage(tk, Xs, Kk, U2, W2, A2, XM, NZ, measured, rk, Pl, Cl, O,
-                           plant_model, rows, law, flown, lanes, full)
+                           plant_model, rows, law, flown, lanes, full, active)
             if k < 2:
                 _axpy(X, Kk, 0.5 * h if k == 0 else h, Xs, live, rows, lanes)
         if tried:  # the unsaturated pass was tried this step
@@ -487,9 +487,10 @@ def lane_loop(X, nsteps, dt, log_every, plant_model, Pl, Cl, O, ref_kind, RP, LI
                 left -= 1
         # the step's end state becomes the state in every lane, by swapping the buffers: a
         # stopped run's lane flies on unobserved (its status, end time and metrics are
-        # kept; _needs_full ignores it), which costs less than keeping it (a masked copy
+        # kept; lane_stage's NaN test ignores it), which costs less than keeping it (a masked copy
         # LLVM left scalar, 8 % of a paper lane batch)
         X, Xn = Xn, X
+        ref, ref_n = ref_n, ref
         i += 1
 
 
