@@ -18,10 +18,10 @@ of a batch (issue 11: "the ideal paper run stays within 5 % of today's time").
 ``--old-llvm-option OPT`` compiles the older copy under an LLVM option, afresh (``old`` =
 HEAD: an option's A/B; the printed ratio is then default / option).
 
-Time code in one process against another, never two processes against each other: on
-this VM the same code runs ≈ 14 or ≈ 19–21 ns a lane and stage depending on the process
-and the hour (benchmarks/README.md, "Two speeds of one code"), which alternating both
-copies inside one process cancels.
+Compare copies alternated in one process, never two processes against each other: on
+this VM the same code runs ≈ 14 or ≈ 19–21 ns a lane and stage as the host's load switches,
+every few seconds to minutes (benchmarks/README.md, "Two speeds of one code"), which
+alternating both copies in short rounds spreads over both.
 """
 
 from __future__ import annotations

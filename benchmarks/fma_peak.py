@@ -80,6 +80,17 @@ def _best(fn, *args) -> float:
     return min(out)
 
 
+def clock_ghz(chain: int = 20_000_000) -> float:
+    """The clock now [GHz], from the dependent multiply-add chain at :data:`FMA_LATENCY`."""
+    return FMA_LATENCY / (_best(_fma_chain, chain) / chain * 1e9)
+
+
+def fma_rate(fmas, lanes: int, depth: int, reps: int) -> float:
+    """8-wide multiply-adds a second of ``fmas = _fmas(depth)`` on ``lanes`` lanes."""
+    X = np.ones(lanes)
+    return reps * lanes * depth / 8 / _best(fmas, X, reps, 0.999999, 1e-7)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--chain", type=int, default=100_000_000, help="operations a chain")
@@ -94,10 +105,7 @@ def main() -> int:
           f"{t_mul * ghz:.2f}")
     best = 0.0
     for depth, lanes in SHAPES:
-        X = np.ones(lanes)
-        reps = max(1, int(args.work / (depth * lanes)))
-        dt = _best(_fmas(depth), X, reps, 0.999999, 1e-7)
-        zmm = reps * lanes * depth / 8 / dt
+        zmm = fma_rate(_fmas(depth), lanes, depth, max(1, int(args.work / (depth * lanes))))
         best = max(best, zmm)
         print(f"  {depth:2d} multiply-adds a lane x {lanes:4d} lanes: {zmm / 1e9:.2f} G "
               f"8-wide operations/s, {zmm / (ghz * 1e9):.2f} a cycle")

@@ -37,21 +37,19 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0)
     args = ap.parse_args()
-    from fma_peak import FMA_LATENCY, _best, _fma_chain, _fmas
+    from fma_peak import _fmas, clock_ghz, fma_rate
     from stage_mca import stage_timer
 
-    chain, depth, lanes = 20_000_000, 8, 512
+    depth, lanes, reps = 8, 512, 200_000
     fmas = _fmas(depth)
-    X = np.ones(lanes)
-    reps = 200_000
     stage = stage_timer("paper", "paper")
     rows = []
     t_end = time.perf_counter() + args.seconds
     print("round  clock GHz  FMA pipes (8-wide a cycle)  stage ns a lane-eval  "
           "stage cycles/8 lanes")
     while time.perf_counter() < t_end:
-        ghz = FMA_LATENCY / (_best(_fma_chain, chain) / chain * 1e9)
-        per_cycle = reps * lanes * depth / 8 / _best(fmas, X, reps, 0.999999, 1e-7) / (ghz * 1e9)
+        ghz = clock_ghz()
+        per_cycle = fma_rate(fmas, lanes, depth, reps) / (ghz * 1e9)
         ns = stage(50_000)
         rows.append((ghz, per_cycle, ns))
         print(f"{len(rows):5d}  {ghz:9.2f}  {per_cycle:26.2f}  {ns:20.2f}  {ns * ghz * 8:20.0f}",

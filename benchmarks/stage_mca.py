@@ -137,12 +137,10 @@ def stage_timer(kind: str, scenario: str):
 def _time_stage(kind: str, scenario: str, reps: int = 100_000) -> tuple[float, float]:
     """(ns a lane and evaluation, GHz) of ``lane_stage`` alone (:func:`stage_timer`) and the
     clock measured just after."""
-    from fma_peak import FMA_LATENCY, _best, _fma_chain
+    from fma_peak import clock_ghz
 
     ns = stage_timer(kind, scenario)(reps)
-    chain = 20_000_000
-    ghz = FMA_LATENCY / (_best(_fma_chain, chain) / chain * 1e9)
-    return ns, ghz
+    return ns, clock_ghz()
 
 
 def _run_mca(tool: str, cpu: str, body: Path, iterations: int) -> dict[str, float]:
