@@ -104,3 +104,19 @@ def test_gains_command_prints_table2_as_toml(capsys):
     assert (table["Kj"], table["Ka"], table["Kd"], table["Kp"]) == pytest.approx((4, 6, 4, 1))
     assert main(["gains", "--planar=1,-1,-1,-1"]) == 2
     assert "negative real parts" in capsys.readouterr().err
+
+
+def test_console_is_main_then_freezes_the_heap_for_exit(tmp_path, capsys):
+    # the executable's entry point: main's exit code (2 for a bad file, as main), and every
+    # object frozen out of the cyclic collector for the shutdown that follows
+    import gc
+
+    from quadtrack.cli import console
+
+    gc.unfreeze()
+    try:
+        assert console(["validate", str(tmp_path / "nope.toml")]) == 2
+        assert "not found" in capsys.readouterr().err
+        assert gc.get_freeze_count() > 10_000
+    finally:
+        gc.unfreeze()  # this test process goes on: hand the objects back to the collector

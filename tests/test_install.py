@@ -214,7 +214,7 @@ def test_wheel_ships_the_package_its_data_and_metadata(built: Built):
     assert scenarios <= names, sorted(scenarios - names)
     assert "quadtrack/py.typed" in names
     assert "MIT License" in licence and "Copyright (c) 2026 the quadtrack authors" in licence
-    assert "quadtrack = quadtrack.cli:main" in entry_points
+    assert "quadtrack = quadtrack.cli:console" in entry_points
     assert meta["Name"] == "quadtrack" and meta["Version"] == version
     assert meta["License-Expression"] == "MIT"
     assert meta["Requires-Python"] == PYPROJECT["project"]["requires-python"]

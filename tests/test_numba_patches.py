@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from numba import njit
 from numba.core import inline_closurecall as icc
 from numba.core.compiler import Flags, run_frontend
@@ -34,7 +35,7 @@ def _branchy(x, n):
 def test_installed_on_this_numba():
     # the numba the package pins has the internals the patches were written for
     assert patches.INSTALLED == {"inline_copy", "config_eq", "live_map", "inline_typing",
-                                 "inline_memo", "remove_dead", "list_vars"}
+                                 "inline_memo", "remove_dead", "list_vars", "gc_thresholds"}
     assert icc.copy.__name__ == patches._SHIM_NAME
     from numba.core import analysis, ir_utils
     from numba.parfors import parfor
@@ -398,3 +399,49 @@ def test_list_vars_are_numbas_on_real_ir(monkeypatch):
     want = listed()
     assert fast == want
     assert len(stmts) > 150 and sum(map(len, want)) > 200
+
+
+def test_gc_thresholds_raised_during_a_compile_and_restored():
+    # the youngest generation's threshold is COMPILE_GC_THRESHOLD0 inside an outermost
+    # compile and its callees' compiles, the caller's own thresholds after it, even when the
+    # compile fails
+    import gc
+
+    import numba
+    from numba.core import event
+
+    seen: list[tuple[int, int, int]] = []
+
+    class Probe(event.Listener):
+        def on_start(self, ev) -> None:
+            seen.append(gc.get_threshold())
+
+        def on_end(self, ev) -> None:
+            seen.append(gc.get_threshold())
+
+    @numba.njit(cache=False)
+    def inner(x):
+        return x + 1.0
+
+    @numba.njit(cache=False)
+    def outer(x):
+        return inner(x) * 2.0
+
+    @numba.njit(cache=False)
+    def broken(x):
+        return x.no_such_attribute
+
+    before = gc.get_threshold()
+    gc.set_threshold(700, 9, 8)
+    try:
+        with event.install_listener("numba:compile", Probe()):
+            assert outer(1.0) == 4.0
+            with pytest.raises(numba.core.errors.TypingError):
+                broken(1.0)
+        assert gc.get_threshold() == (700, 9, 8)
+    finally:
+        gc.set_threshold(*before)
+    # outer start, inner start and end: raised; outer end (our listener, registered first,
+    # has restored them); broken start: raised, its end (a typing error): restored
+    hi, lo = (patches.COMPILE_GC_THRESHOLD0, 9, 8), (700, 9, 8)
+    assert seen == [hi, hi, hi, lo, hi, lo]

@@ -1,4 +1,4 @@
-"""Seven compile-time fixes to numba internals: same IR and machine code, less time to get it.
+"""Eight compile-time fixes to numba internals: same IR and machine code, less time to get it.
 
 A first run spends most of its time in numba's Python-side passes, and two of their costs
 grow faster than the code does (measured on the paper's first run, benchmarks/README.md,
@@ -46,6 +46,15 @@ grow faster than the code does (measured on the paper's first run, benchmarks/RE
   :func:`install_list_vars` fills one list (``Inst._rec_list_vars``; the same variables in
   the same order).
 
+* **The cyclic garbage collector walking the compiler's live objects over and over.** A
+  compile allocates millions of small objects (IR, types, templates) that live until it
+  ends; at Python's default thresholds the collector runs ≈ 1,100 times during the paper's
+  first run (8 of them full collections) for ≈ 1.0 s of the main process's ≈ 9 s, reclaiming
+  next to nothing. :func:`install_gc_thresholds` raises the youngest generation's threshold
+  to :data:`COMPILE_GC_THRESHOLD0` from the start of an outermost numba compile to its end
+  (the previous thresholds restored after; collection stays on): 150 collections, 1 full,
+  0.29–0.33 s, peak memory +2 MB (``benchmarks/compile_gc.py``, three rounds).
+
 Installed on import of :mod:`quadtrack.jit` (they then serve any numba code in the
 process); ``QUADTRACK_NUMBA_PATCHES=0`` leaves numba untouched, and a numba whose internals
 do not look as expected is left alone (:data:`INSTALLED` says what was patched).
@@ -60,7 +69,7 @@ import types
 from collections import defaultdict
 
 #: What :func:`install` patched in this process: "inline_copy", "config_eq", "live_map",
-#: "inline_typing", "inline_memo", "remove_dead", "list_vars".
+#: "inline_typing", "inline_memo", "remove_dead", "list_vars", "gc_thresholds".
 INSTALLED: set[str] = set()
 
 _SHIM_NAME = "quadtrack_inline_copy"
@@ -506,6 +515,56 @@ def install_list_vars() -> bool:
     return True
 
 
+#: The collector's youngest-generation threshold during a compile (Python's default: 700).
+#: Measured on the paper's first run: 5,000 and 20,000 alike (0.37 s of collection),
+#: 100,000 more (0.59 s: each young collection then walks more survivors).
+COMPILE_GC_THRESHOLD0 = 10_000
+
+
+def _compile_gc_listener():
+    """A numba ``numba:compile`` listener: the collector's thresholds raised from the start
+    of an outermost compile to its end (nested compiles, the callees, are inside it)."""
+    import gc
+
+    from numba.core import event
+
+    class CompileGC(event.Listener):
+        depth = 0
+        saved: tuple[int, ...] | None = None
+
+        def on_start(self, ev) -> None:
+            self.depth += 1
+            if self.depth == 1:
+                self.saved = gc.get_threshold()
+                if 0 < self.saved[0] < COMPILE_GC_THRESHOLD0:  # (0: automatic collection off)
+                    gc.set_threshold(COMPILE_GC_THRESHOLD0, *self.saved[1:])
+
+        def on_end(self, ev) -> None:
+            self.depth = max(self.depth - 1, 0)
+            if self.depth == 0 and self.saved is not None:
+                gc.set_threshold(*self.saved)
+                self.saved = None
+
+    return CompileGC()
+
+
+_compile_gc: list = []  #: the listener, once registered
+
+
+def install_gc_thresholds() -> bool:
+    """Register :func:`_compile_gc_listener`'s listener for every numba compile in this
+    process (once)."""
+    if _compile_gc:
+        return True
+    try:
+        from numba.core import event
+    except ImportError:  # pragma: no cover - another numba
+        return False
+    _compile_gc.append(_compile_gc_listener())
+    event.register("numba:compile", _compile_gc[0])
+    return True
+
+
 def install() -> set[str]:
     """Install the patches unless ``QUADTRACK_NUMBA_PATCHES=0``; returns :data:`INSTALLED`."""
     if os.environ.get("QUADTRACK_NUMBA_PATCHES", "1").strip() == "0":
@@ -524,4 +583,6 @@ def install() -> set[str]:
         INSTALLED.add("remove_dead")
     if install_list_vars():
         INSTALLED.add("list_vars")
+    if install_gc_thresholds():
+        INSTALLED.add("gc_thresholds")
     return INSTALLED

@@ -180,5 +180,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
 
+def console(argv: Sequence[str] | None = None) -> int:
+    """The ``quadtrack`` executable: :func:`main`, then the process's objects frozen out of
+    the cyclic collector (:func:`gc.freeze`) for the exit that follows. Python's shutdown
+    otherwise collects repeatedly over everything numba and matplotlib left alive: 0.5–0.8 s
+    of a 2–4 s warm ``quadtrack reproduce``, reclaiming nothing a finished command needs
+    (its files are written and closed; exit handlers still run)."""
+    import gc
+
+    code = main(argv)
+    gc.freeze()
+    return code
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(console())
