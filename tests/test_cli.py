@@ -120,3 +120,13 @@ def test_console_is_main_then_freezes_the_heap_for_exit(tmp_path, capsys):
         assert gc.get_freeze_count() > 10_000
     finally:
         gc.unfreeze()  # this test process goes on: hand the objects back to the collector
+
+
+def test_the_parser_does_not_import_matplotlib():
+    # commands without figures (validate, gains, batch, --help) do not pay matplotlib's
+    # import (≈ 0.5 s); the figure-writing commands import it where they draw
+    code = ("import sys; from quadtrack.cli import build_parser; build_parser(); "
+            "print('matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "False"

@@ -10,7 +10,6 @@ from pathlib import Path
 from ..config import ConfigError, load_scenario
 from ..controllers import CONTROLLERS, Controller
 from ..outputs import OutputDir, atomic_path, write_json
-from ..plots import erratum_figure, overlay, path_figure, save_figure
 from ..simulation import simulate
 from ..study import (
     leave_one_out,
@@ -47,6 +46,8 @@ def check_readme(path: str | None, *markers: str) -> None:
 
 
 def cmd_variants(args: argparse.Namespace) -> int:
+    from ..plots import erratum_figure, overlay, path_figure, save_figure  # matplotlib: here
+
     check_readme(args.readme, "variants-table", "options-table")
     out = OutputDir(args.out)
     runs = run_variants()
@@ -120,6 +121,8 @@ def labelled_controllers(args: argparse.Namespace) -> list[tuple[str, Controller
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    from ..plots import overlay, path_figure, save_figure
+
     check_readme(args.readme, "compare-table")
     base = load_scenario(args.scenario)
     # every controller first (errors before any run), on the scenario's plant and belief
@@ -150,7 +153,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     """Controllers × conditions: the table (robustness.md/csv/json) and its figure."""
     from .. import robustness as rb
     from ..config import read_scenario_dict
-    from ..plots import robustness_figure
+    from ..plots import robustness_figure, save_figure
     from ..study import write_records
 
     check_readme(args.readme, "robustness-table")
