@@ -466,3 +466,56 @@ def test_runs_with_different_environments_on_one_lane_kernel_equal_the_scalar_ru
     # the three environments moved the vehicle differently (each part was flown)
     err = b[:, METRIC_COLUMNS.index("e_x_rms")]
     assert len({round(float(e), 6) for e in err}) == len(runs)
+
+
+def test_switches_read_from_python_are_the_compiled_ones_and_compile_nothing():
+    """Flown.of and model_flags read the switches interpreted (quadtrack.jit.interpreted):
+    the same answers as the compiled switches on runs with and without each model, and a
+    fresh process that reads them compiles none of them (their compile is the loop's)."""
+    import subprocess
+    import sys
+
+    from quadtrack.jit import interpreted
+    from quadtrack.layout import P_WIND
+    from quadtrack.model import flown as fl
+    from quadtrack.model.actuator import allocation_priority
+    from quadtrack.model.disturbances import Disturbance, DisturbanceProfile
+    from quadtrack.model.motors import MotorModel
+    from quadtrack.model.wind import NWIND, WindGust, WindModel, WindSinusoid, gust_on, sine_on
+
+    paper = load_scenario("paper")
+    lag = load_scenario("conditions/motor_lag")
+    runs = [paper, paper.with_(vehicle=paper.vehicle.replace(allocation="clip")), lag,
+            lag.with_(aero=load_scenario("conditions/drag").aero),
+            lag.with_(wind=WindModel(gust=WindGust((0.0, 2.0, 0.0), start=3.0))),
+            lag.with_(wind=WindModel(sinusoid=WindSinusoid((1.0, 0.0, 0.0), 0.5)))]
+    runs += [load_scenario(f"conditions/{c}") for c in ("dryden_light", "sensor_noise",
+                                                         "push_0p5N", "wind_constant")]
+    runs += [lag.with_(motors=MotorModel(0.02, noise_std=5.0)),
+             paper.with_(disturbance=Disturbance(force=DisturbanceProfile(step_time=0.5,
+                                                                          step=(0.5, 0, 0))))]
+    switches = [fl.has_motors, fl.has_environment, fl.has_wind, fl.has_aero,
+                fl.has_disturbance, fl.has_sensors, fl.has_dryden, fl.has_motor_noise,
+                fl.noise_sources, allocation_priority]
+    seen = set()
+    for s in runs:
+        P = s.plant_array()
+        for f in switches:
+            assert bool(interpreted(f)(P)) == bool(f(P)), (s.name, f.__name__)
+            seen.add((f.__name__, bool(f(P))))
+        wp = P[P_WIND + 1:P_WIND + 1 + NWIND]
+        if wp.size == NWIND:
+            for f in (sine_on, gust_on):
+                assert bool(interpreted(f)(wp)) == bool(f(wp))
+                seen.add((f.__name__, bool(f(wp))))
+    # every switch seen both on and off (the runs above exercise each model)
+    assert {n for n, v in seen if v} == {n for n, v in seen if not v}
+    code = ("import quadtrack as qt; from quadtrack.model import flown as fl; "
+            "from quadtrack.model.actuator import allocation_priority as a; "
+            "P = qt.load_scenario('conditions/dryden_light').plant_array(); "
+            "fl.Flown.of(P); fl.model_flags(P); fl.Flown.exact_of([P]); "
+            "print(sum(len(f.signatures) for f in (fl.has_motors, fl.has_environment, "
+            "fl.has_sensors, fl.noise_sources, fl.has_dryden, fl.has_wind, a)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "0"

@@ -112,3 +112,40 @@ def compiled_overload(stub):
         OVERLOADS[stub] = generator
         return overload(stub, inline="always")(generator)
     return deco
+
+
+def interpreted(func):
+    """The Python function of a ``@kernel`` as the interpreter runs it, the kernels it calls
+    interpreted too (no compile): for a switch read once from Python, such as
+    :meth:`quadtrack.model.flown.Flown.of` reading ``has_motors(P)``, whose compiled version
+    only the engines' loops need. Each of those costs ≈ 0.05 s of numba's compile on a first
+    run, for a comparison or two; interpreted it costs microseconds and is the same source.
+    Only for functions of comparisons and logic (the compiled ones use fast-math arithmetic,
+    which may round differently)."""
+    fn = _INTERPRETED.get(func)
+    if fn is not None:
+        return fn
+    from numba.core.registry import CPUDispatcher
+
+    return _interpreted(func) if isinstance(func, CPUDispatcher) else func
+
+
+_INTERPRETED: dict = {}  #: dispatcher → its interpreted function
+
+
+def _interpreted(disp):
+    if disp in _INTERPRETED:
+        return _INTERPRETED[disp]
+    import types
+
+    from numba.core.registry import CPUDispatcher
+
+    f = disp.py_func
+    names = f.__code__.co_names
+    env = dict(f.__globals__)
+    fn = types.FunctionType(f.__code__, env, f.__name__, f.__defaults__, f.__closure__)
+    _INTERPRETED[disp] = fn  # before the callees: a recursive call finds it
+    for name in names:
+        if isinstance(env.get(name), CPUDispatcher):
+            env[name] = _interpreted(env[name])
+    return fn

@@ -34,7 +34,7 @@ from numba import types
 from numba.core.errors import TypingError
 from numba.extending import NativeValue, models, register_model, typeof_impl, unbox
 
-from ..jit import compiled_overload, kernel
+from ..jit import compiled_overload, interpreted, kernel
 from ..layout import P_AERO, P_DIST, P_MOT, P_SENS, P_STEPS, P_WIND
 from .actuator import allocation_priority
 from .wind import D_ON, NWIND, gust_on, sine_on
@@ -110,17 +110,23 @@ EXACT = ("motors", "environment", "wind", "dryden", "aero", "disturbance", "wind
 
 
 def model_flags(P) -> tuple[bool, ...]:
-    """The :data:`EXACT` flags of one run's true-plant array P (the compiled tests above,
-    called from Python)."""
+    """The :data:`EXACT` flags of one run's true-plant array P (the tests above, read from
+    Python)."""
     P = np.ascontiguousarray(P, dtype=float)
-    priority = bool(allocation_priority(P))  # the vehicle block's: every P has it
+    priority = bool(_py(allocation_priority)(P))  # the vehicle block's: every P has it
     if P.shape[0] <= P_STEPS:
         return (False,) * (len(EXACT) - 1) + (priority,)
-    wind = bool(has_wind(P))
+    wind = bool(_py(has_wind)(P))
     wp = P[P_WIND + 1:P_WIND + 1 + NWIND]
-    return (bool(has_motors(P)), bool(has_environment(P)), wind, bool(has_dryden(P)),
-            bool(has_aero(P)), bool(has_disturbance(P)), wind and bool(sine_on(wp)),
-            wind and bool(gust_on(wp)), priority)
+    return (bool(_py(has_motors)(P)), bool(_py(has_environment)(P)), wind,
+            bool(_py(has_dryden)(P)), bool(_py(has_aero)(P)), bool(_py(has_disturbance)(P)),
+            wind and bool(_py(sine_on)(wp)), wind and bool(_py(gust_on)(wp)), priority)
+
+
+def _py(switch):
+    """A switch above read from Python: interpreted (:func:`quadtrack.jit.interpreted`), so
+    a first run does not compile what only its loop's type needs."""
+    return interpreted(switch)
 
 
 @dataclass(frozen=True)
@@ -144,8 +150,8 @@ class Flown:
         P = np.ascontiguousarray(P, dtype=float)
         if P.shape[0] <= P_STEPS:
             return cls(held=bool(held))
-        return cls(motors=bool(has_motors(P)), environment=bool(has_environment(P)),
-                   sensors=bool(has_sensors(P)), noise=bool(noise_sources(P)),
+        return cls(motors=bool(_py(has_motors)(P)), environment=bool(_py(has_environment)(P)),
+                   sensors=bool(_py(has_sensors)(P)), noise=bool(_py(noise_sources)(P)),
                    held=bool(held))
 
     @classmethod
