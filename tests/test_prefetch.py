@@ -21,10 +21,13 @@ import numpy as np
 from numba.core import event
 import quadtrack as qt
 from quadtrack.engines import run_rk4
+from quadtrack import _prefetch
 from quadtrack._prefetch import sig_key
-compiled, loops = [], []
+compiled, loops, helpers_at_first = [], [], []
 class L(event.Listener):
     def on_start(self, ev):
+        if not compiled:  # the first compile of the run (the initial state's reference)
+            helpers_at_first.append(len(_prefetch._helpers))
         compiled.append(_f(ev.data["dispatcher"].py_func))
         if compiled[-1].endswith(":rk4_loop"):
             loops.append(compiled[-1] + sig_key(ev.data["args"]))
@@ -35,30 +38,33 @@ def _f(f):
 with event.install_listener("numba:compile", L()):
     r = run_rk4(qt.load_scenario("paper").with_(duration=float(sys.argv[2])))
 np.savez(sys.argv[1], x=np.asarray(r.x), omega=np.asarray(r.omega))
-print(json.dumps([compiled, loops]))
+print(json.dumps([compiled, loops, helpers_at_first[0]]))
 """
 
 
 def _cold_run(tmp_path: Path, name: str, prefetch: bool
-              ) -> tuple[dict, list[str], list[str]]:
+              ) -> tuple[dict, list[str], list[str], int]:
     env = dict(os.environ, QUADTRACK_NUMBA_CACHE=str(tmp_path / f"cache_{name}"),
                QUADTRACK_PREFETCH="1" if prefetch else "0")
     out = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path / f"{name}.npz"), "3.0"],
                          env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     data = np.load(tmp_path / f"{name}.npz")
-    compiled, loops = json.loads(out.stdout.strip().splitlines()[-1])
-    return {k: data[k] for k in data.files}, compiled, loops
+    compiled, loops, helpers = json.loads(out.stdout.strip().splitlines()[-1])
+    return {k: data[k] for k in data.files}, compiled, loops, helpers
 
 
 @pytest.mark.skipif(not _prefetch._enabled(), reason="one CPU: no helper")
 def test_the_helper_compiles_its_share_and_the_run_is_bit_identical(tmp_path):
-    """A cold paper run with the helper: the helper's callees are not compiled here (they
-    come from the cache it filled) and the trajectory is bit for bit the serial one's."""
-    par, compiled_par, loops = _cold_run(tmp_path, "par", prefetch=True)
-    ser, compiled_ser, _ = _cold_run(tmp_path, "ser", prefetch=False)
+    """A cold paper run with the helper: started ahead of the time loop's call (already at
+    work when the run's first kernel compiles), its callees not compiled here (they come
+    from the cache it filled), and the trajectory bit for bit the serial one's."""
+    par, compiled_par, loops, helpers_par = _cold_run(tmp_path, "par", prefetch=True)
+    ser, compiled_ser, _, helpers_ser = _cold_run(tmp_path, "ser", prefetch=False)
+    assert (helpers_par, helpers_ser) == (1, 0)
     (loop,) = loops  # the time loop's signature: its plan
-    helper, here = _prefetch.split(json.loads(_prefetch.PLAN_FILE.read_text())["plans"][loop])
+    plans = _prefetch._load_plans()  # those worth a helper, as the run reads them
+    helper, here = _prefetch.split(plans[loop], plans.keys(), head=_prefetch.AHEAD_S)
     assert helper and here
     for e in helper:
         assert e["func"] in compiled_ser

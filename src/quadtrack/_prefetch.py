@@ -108,10 +108,12 @@ def _resolve(key: str):
     return obj
 
 
-def split(callees: list[dict], planned=frozenset()) -> tuple[list[dict], list[dict]]:
+def split(callees: list[dict], planned=frozenset(), head: float = 0.0
+          ) -> tuple[list[dict], list[dict]]:
     """(helper's, this process's) callees, each in the kernel's order: the largest first to
     whichever process has less to do, the helper counted from its start-up
-    (:data:`HELPER_START_S`); the signatures of one function on the same side (both
+    (:data:`HELPER_START_S`) less ``head`` (the seconds this process works on other things
+    before its share: :func:`ahead`); the signatures of one function on the same side (both
     processes would write its cache index). Callees whose key is in ``planned`` (they have
     plans of their own) are in neither: the kernel's typing compiles them, split at their
     level."""
@@ -119,7 +121,7 @@ def split(callees: list[dict], planned=frozenset()) -> tuple[list[dict], list[di
     for i, c in enumerate(callees):
         if f"{c['func']}{c['sig']}" not in planned:
             by_func.setdefault(c["func"], []).append(i)
-    load = {"helper": HELPER_START_S, "here": 0.0}
+    load = {"helper": HELPER_START_S - head, "here": 0.0}
     where = {}
     cost = {f: sum(callees[i]["seconds"] for i in idx) for f, idx in by_func.items()}
     for f in sorted(by_func, key=lambda f: -cost[f]):
@@ -171,6 +173,71 @@ class _Helper:
 _helpers: list[_Helper] = []
 _local_depth = [0]
 _started: set[str] = set()  #: the plans this process has acted on (each once)
+#: plans whose helper :func:`ahead` started: this process's share and the flags, compiled
+#: at the kernel's miss
+_ahead: dict[str, tuple[list[dict], object]] = {}
+#: What :func:`ahead`'s caller compiles before the kernel's call, in seconds of a first run
+#: (the paper's reference and statistics kernels: 0.6–0.7 s): the helper's head start.
+AHEAD_S = 0.6
+
+
+def _compile_share(mine: list[dict], flags) -> None:
+    """Compile this process's callees of a plan under the kernel's callee flags."""
+    from numba.core.targetconfig import ConfigStack
+
+    _local_depth[0] += 1
+    try:
+        for e in mine:
+            with contextlib.suppress(Exception), ConfigStack().enter(flags.copy()):
+                # any failure here is met again, and reported, by the kernel's own compile
+                _resolve(e["func"]).compile(_unpickle(e["types"]))
+    finally:
+        _local_depth[0] -= 1
+
+
+def _will_miss(dispatcher, sig) -> bool:
+    """Whether calling ``dispatcher`` with argument types ``sig`` will compile: not yet
+    compiled in this process, and not in its on-disk cache index."""
+    if tuple(sig) in dispatcher.overloads:
+        return False
+    cache = getattr(dispatcher, "_cache", None)
+    impl = getattr(cache, "_impl", None)
+    if impl is None or not getattr(impl.locator, "quadtrack_cache", False):
+        return False
+    try:
+        key = cache._index_key(tuple(sig), dispatcher.targetctx.codegen())
+        return key not in cache._cache_file._load_index()
+    except Exception:  # an index numba does not read this way: no guess
+        return False
+
+
+def ahead(dispatcher, args) -> None:
+    """Before a planned kernel is called with ``args``: when the call will compile it (a
+    cache miss), start the helper on its share now, counted :data:`AHEAD_S` ahead, so it
+    works while this process compiles what comes before the call (a run's reference at
+    t = 0 and its statistics kernels); this process compiles its own share at the miss
+    (:func:`on_miss`). Nothing without a plan, when the kernel is cached, or while a helper
+    is at work; the split is fixed by the plan and :data:`AHEAD_S`, never by timing."""
+    if _local_depth[0] or not _enabled() or any(h.running() for h in _helpers):
+        return
+    try:
+        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    except Exception:  # an argument numba cannot type: the call raises it
+        return
+    pkey = f"{func_key(dispatcher.py_func)}{sig_key(sig)}"
+    plan = _load_plans().get(pkey)
+    if not plan or pkey in _started or not _will_miss(dispatcher, sig):
+        return
+    theirs, mine = split(plan, _load_plans().keys(), head=AHEAD_S)
+    if not theirs:
+        return
+    flags = callee_flags(dispatcher)
+    try:
+        _helpers.append(_Helper(flags, theirs))
+    except OSError:
+        return
+    _started.add(pkey)
+    _ahead[pkey] = (mine, flags)
 
 
 def on_miss(cache, sig) -> None:
@@ -178,16 +245,19 @@ def on_miss(cache, sig) -> None:
     a plan for it, start the helper on its share and compile this process's share now
     (nothing without a plan, while this process compiles its share of another plan, or
     while a helper is still at work)."""
-    if _local_depth[0] or not _enabled() or any(h.running() for h in _helpers):
+    if _local_depth[0]:
         return
     fkey = func_key(cache._py_func)
     pkey = f"{fkey}{sig_key(sig)}"
+    if pkey in _ahead:  # its helper started ahead of the call: this process's share now
+        _compile_share(*_ahead.pop(pkey))
+        return
+    if not _enabled() or any(h.running() for h in _helpers):
+        return
     plan = _load_plans().get(pkey)
     if not plan or pkey in _started:
         return
     _started.add(pkey)
-    from numba.core.targetconfig import ConfigStack
-
     theirs, mine = split(plan, _load_plans().keys())
     if not theirs:  # too little to share
         return
@@ -197,14 +267,7 @@ def on_miss(cache, sig) -> None:
         _helpers.append(_Helper(flags, theirs))
     except OSError:
         return
-    _local_depth[0] += 1
-    try:
-        for e in mine:
-            with contextlib.suppress(Exception), ConfigStack().enter(flags.copy()):
-                # any failure here is met again, and reported, by the kernel's own compile
-                _resolve(e["func"]).compile(_unpickle(e["types"]))
-    finally:
-        _local_depth[0] -= 1
+    _compile_share(mine, flags)
 
 
 def await_callee(cache, sig) -> bool:

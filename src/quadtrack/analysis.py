@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from .jit import kernel
+from .jit import interpreted, kernel
 from .layout import IPHI, IPSI, ITHETA, IX, IY, IZ, STATUS_NAMES, STATUS_OK
 from .model.rotations import wrap_angle
 
@@ -52,9 +52,11 @@ OUTCOMES = ("settled", "unsettled", "diverged", "tilt_limit", "non_finite", "int
 
 
 def new_stats() -> np.ndarray:
-    """An initialised statistics vector S (peaks at their identities, nothing settled)."""
+    """An initialised statistics vector S (peaks at their identities, nothing settled), by
+    :func:`init_stats` interpreted (a single run does not compile it; the batch kernel,
+    which calls it per run, does)."""
     S = np.zeros(NSTAT)
-    init_stats(S)
+    interpreted(init_stats)(S)
     return S
 
 

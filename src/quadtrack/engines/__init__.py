@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .. import _interrupt
+from .. import _interrupt, _prefetch
 from ..analysis import NACC, new_stats
 from ..layout import STOP_INTERRUPT, STOP_NONE, STOP_RUNNING, STOP_STATUS
 from ..model.flown import Flown
@@ -138,7 +138,7 @@ def run_rk4(scenario, *, force: bool = False,
     rk, RP = compiled_reference(scenario)
     kind = RefKind(rk)  # once: every segment passes it
     n, every = scenario.n_steps, scenario.log_every
-    x0 = scenario.initial_vector()
+    x0 = np.zeros(scenario.state_size)  # its values below, once the loop's compile is begun
     rows = log_rows(min(n, SEGMENT_STEPS) if sink else n, every)
     T, X = np.zeros(rows), np.zeros((rows, x0.shape[0]))
     U, UC, W = np.zeros((rows, 4)), np.zeros((rows, 4)), np.zeros((rows, 4))
@@ -149,15 +149,20 @@ def run_rk4(scenario, *, force: bool = False,
     stream = _Stream(sink, max(1, math.ceil((n // every + 1) / STREAM_KEEP_ROWS)),
                      x0.shape[0]) if sink else None
     i, ilog, reason = 0, 0, STOP_RUNNING
+
+    def segment(i: int, ilog: int) -> tuple:  # the time loop's arguments from step i
+        return (x0, i, i + SEGMENT_STEPS, scenario.dt, n, scenario.hold_steps, every, pm, P, C,
+                O, kind, RP, scenario.limits, T, X, U, UC, W, 0 if stream else ilog,
+                scenario.duration, acc, S, Wk, K, Rb, progress, law, flown)
+
+    # a first run: the helper compiles its share of the loop while this process compiles
+    # the initial state's reference
+    _prefetch.ahead(rk4_loop, segment(0, 0))
+    x0[:] = scenario.initial_vector()
     scenario.controller.start_run()
     with _interrupt.deferred():
         while reason == STOP_RUNNING:
-            ilog, reason, _, i = rk4_loop(x0, i, i + SEGMENT_STEPS, scenario.dt, n,
-                                          scenario.hold_steps, every, pm, P, C, O,
-                                          kind, RP,
-                                          scenario.limits, T, X, U, UC, W,
-                                          0 if stream else ilog, scenario.duration, acc, S,
-                                          Wk, K, Rb, progress, law, flown)
+            ilog, reason, _, i = rk4_loop(*segment(i, ilog))
             if stream:
                 stream.flush(T, X, U, UC, W, ilog)
             if reason == STOP_RUNNING and _interrupt.requested():
