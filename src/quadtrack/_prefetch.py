@@ -11,6 +11,12 @@ compile passes down (the ones numba's callees inherit) into the shared cache, wh
 process compiles the others; when the kernel's typing reaches a callee the helper has, it
 waits for the helper's word and loads the callee from the cache.
 
+A single run starts the helper earlier: :func:`ahead`, called by the engine with the time
+loop's arguments before it computes the initial state (whose reference compiles here), sees
+the loop will miss the cache and hands the helper its share then, counted
+:data:`AHEAD_S` ahead (the helper takes the law; this process the reference, then the
+loop's other callees).
+
 What each process compiles is fixed by the plan, never by who is faster, so the machine
 code does not depend on timing: the helper compiles its callees and everything under them
 from scratch (it loads nothing from the cache) and saves only those callees, whose cached
