@@ -112,8 +112,9 @@ def test_an_ideal_run_compiles_no_optional_model(tmp_path):
     """Compile only what the scenario flies: with a cold cache, the paper's ideal run
     compiles neither the motors, the environment (wind, aerodynamics, disturbances), the
     sensors nor the noise inputs, nor the law's zero-order-hold evaluation (it flies under
-    continuous control), and not the other control laws."""
-    env = {**os.environ, "QUADTRACK_NUMBA_CACHE": str(tmp_path / "c")}
+    continuous control), and not the other control laws. (The helper off: every compile
+    is this process's, where the listener sees it.)"""
+    env = {**os.environ, "QUADTRACK_NUMBA_CACHE": str(tmp_path / "c"), "QUADTRACK_PREFETCH": "0"}
     code = """
 from numba.core import event
 import quadtrack as qt
