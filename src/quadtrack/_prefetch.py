@@ -183,7 +183,7 @@ _started: set[str] = set()  #: the plans this process has acted on (each once)
 #: at the kernel's miss
 _ahead: dict[str, tuple[list[dict], object]] = {}
 #: What :func:`ahead`'s caller compiles before the kernel's call, in seconds of a first run
-#: (the paper's reference and statistics kernels: 0.6–0.7 s): the helper's head start.
+#: (the paper's reference at t = 0: ≈ 0.5–0.6 s): the helper's head start.
 AHEAD_S = 0.6
 
 
@@ -202,10 +202,8 @@ def _compile_share(mine: list[dict], flags) -> None:
 
 
 def _will_miss(dispatcher, sig) -> bool:
-    """Whether calling ``dispatcher`` with argument types ``sig`` will compile: not yet
-    compiled in this process, and not in its on-disk cache index."""
-    if tuple(sig) in dispatcher.overloads:
-        return False
+    """Whether calling ``dispatcher`` with argument types ``sig`` (not compiled in this
+    process) will compile: not in its on-disk cache index."""
     cache = getattr(dispatcher, "_cache", None)
     impl = getattr(cache, "_impl", None)
     if impl is None or not getattr(impl.locator, "quadtrack_cache", False):
@@ -221,11 +219,14 @@ def ahead(dispatcher, args) -> None:
     """Before a planned kernel is called with ``args``: when the call will compile it (a
     cache miss), start the helper on its share now, counted :data:`AHEAD_S` ahead, so it
     works while this process compiles what comes before the call (a run's reference at
-    t = 0 and its statistics kernels); this process compiles its own share at the miss
-    (:func:`on_miss`). Nothing without a plan, when the kernel is cached, or while a helper
-    is at work; the split is fixed by the plan and :data:`AHEAD_S`, never by timing."""
-    if _local_depth[0] or not _enabled() or any(h.running() for h in _helpers):
-        return
+    t = 0); this process compiles its own share at the miss
+    (:func:`on_miss`). Only before the kernel's first call in this process; nothing without
+    a plan, when the kernel is cached, or while a helper is at work; the split is fixed by
+    the plan and :data:`AHEAD_S`, never by timing."""
+    if dispatcher.overloads or _local_depth[0] or not _enabled() or \
+            any(h.running() for h in _helpers):
+        return  # (the kernel in this process already: typing the arguments, ≈ 0.2 ms, is
+        # not repeated at every run; a later signature's miss gets its helper at the miss)
     try:
         sig = tuple(dispatcher.typeof_pyval(a) for a in args)
     except Exception:  # an argument numba cannot type: the call raises it
