@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from llvmlite import ir
 from numba import types as nbtypes
 from numba.extending import intrinsic
@@ -138,9 +139,12 @@ def sincos(x: float) -> tuple[float, float]:
 def sincos_lanes(x: float) -> tuple[float, float]:
     """(sin x, cos x) without branches (:func:`sincos`'s reduction and polynomials, the
     quadrant by selects, no libm fallback): for loops LLVM vectorises across lanes."""
-    k = math.floor(x * TWO_OVER_PI + 0.5)
+    # np.floor, not math.floor: numba's math.floor returns an int, and the float -> int64
+    # -> float round trip has no AVX2 instruction (LLVM split every such vector into four
+    # scalar conversions: 48 of the paper stage's conversions on an AVX2 host)
+    k = np.floor(x * TWO_OVER_PI + 0.5)
     s, c = _reduced_sincos(x, k)
-    q = k - 4.0 * math.floor(k * 0.25)  # k mod 4 in {0, 1, 2, 3}
+    q = k - 4.0 * np.floor(k * 0.25)  # k mod 4 in {0, 1, 2, 3}
     odd = (q == 1.0) | (q == 3.0)
     ss = c if odd else s
     cc = s if odd else c
@@ -155,12 +159,12 @@ def exp_neg_lanes(y: float) -> float:
     e^(−y) = e^r 2^(−k): the scale exact, a product with 2^(−k) built from its exponent
     bits (the same value as a division by 2^k, without the division: the slowest
     instruction of a lane loop)."""
-    k = math.floor(y * INV_LN2 + 0.5)
+    k = np.floor(y * INV_LN2 + 0.5)
     r = (k * LN2_HI - y) + k * LN2_LO
     p = 0.0
     for c in EXP_C:
         p = p * r + c
-    return p * bits_float((1023 - int(k)) << 52)
+    return p * bits_float((1023 - float_int(k)) << 52)
 
 
 @kernel(inline=True)
@@ -249,6 +253,26 @@ def bits_float(typingctx, b):
     return nbtypes.float64(b), codegen
 
 
+#: 1.5·2⁵²: for an integer-valued |k| < 2⁵¹, k + this is exact and its low bits are k
+ROUND_MAGIC = 6755399441055744.0
+ROUND_MAGIC_BITS = 0x4338000000000000
+
+
+@kernel(inline=True)
+def float_int(k: float) -> int:
+    """The int64 of an integer-valued float |k| < 2⁵¹ from its sum with 1.5·2⁵² (two
+    integer operations): ``int(k)`` without a conversion instruction, which AVX2 lacks
+    for vectors of int64 (LLVM converts such a vector one element at a time)."""
+    return float_bits(k + ROUND_MAGIC) - ROUND_MAGIC_BITS
+
+
+@kernel(inline=True)
+def int_float(e: int) -> float:
+    """float(e) of an int64 |e| < 2⁵¹, exactly, by the same sum read backwards (no
+    int64 → float conversion: see :func:`float_int`)."""
+    return bits_float(e + ROUND_MAGIC_BITS) - ROUND_MAGIC
+
+
 #: bits of √½: x − this, shifted right by 52, is k of x = 2^k m with m ∈ [√½, √2)
 SQRT_HALF_BITS = 0x3FE6A09E667F3BCD
 #: smallest positive normal float64; below it log_lanes scales x by 2⁵⁴ first
@@ -267,7 +291,7 @@ def log_lanes(x: float) -> float:
     b = float_bits(xs)
     e = (b - SQRT_HALF_BITS) >> 52
     m = bits_float(b - (e << 52))
-    k = float(e) - (54.0 if sub else 0.0)
+    k = int_float(e) - (54.0 if sub else 0.0)
     f = m - 1.0
     s = f / (2.0 + f)
     z = s * s
