@@ -22,6 +22,8 @@ from quadtrack.mathfn import (
     bits_float,
     cos_lanes,
     float_bits,
+    float_int,
+    int_float,
     log_lanes,
     sin_lanes,
     sincos,
@@ -30,7 +32,7 @@ from quadtrack.mathfn import (
     tanh,
     tanh_lanes,
 )
-from quadtrack.model.rotations import attitude_trig
+from quadtrack.model.rotations import attitude_trig, wrap_angle
 
 
 @kernel(inline=False)
@@ -295,9 +297,52 @@ def test_lane_loops_of_the_branch_free_functions_vectorise():
     _tanh_many(xs, np.empty_like(xs))
     _sincos_lanes_many(xs, np.empty_like(xs), np.empty_like(xs))
     _log_lanes_many(xs + 4.0, np.empty_like(xs))
-    for f in (_tanh_many, _sincos_lanes_many, _log_lanes_many):
+    _wrap_many(xs * 10.0, np.empty_like(xs))
+    for f in (_tanh_many, _sincos_lanes_many, _log_lanes_many, _wrap_many):
         asm = "\n".join(f.inspect_asm().values())
         assert re.search(r"\bv(fmadd|mul|add|div)\w*pd\s+[^\n]*%[yz]mm", asm), f
+        # no float <-> int64 conversion: AVX2 has no vector form of it (LLVM converts one
+        # element at a time), and none is needed (np.floor, mathfn.float_int / int_float)
+        assert not re.search(r"\bv?cvt(t?sd2si|si2sd|t?pd2qq|qq2pd)", asm), f
+
+
+@kernel(inline=False, cache=False)
+def _wrap_many(xs, out):
+    for i in range(xs.shape[0]):
+        out[i] = wrap_angle(xs[i])
+
+
+@kernel
+def _float_int_many(ks, es, ints, floats):
+    for i in range(ks.shape[0]):
+        ints[i] = float_int(ks[i])
+        floats[i] = int_float(es[i])
+
+
+def test_float_int_and_int_float_are_exact_conversions():
+    """The conversions by the 1.5·2⁵² sum equal int() and float() over their whole range
+    |k| < 2⁵¹, at its ends, at 0 and at powers of two."""
+    top = 2**51 - 1
+    special = [0, 1, -1, 55, -1075, 1024, top, -top] + [2**j for j in range(51)] \
+        + [-(2**j) for j in range(51)]
+    rand = np.random.default_rng(3).integers(-top, top, 10_000, endpoint=True).tolist()
+    es = np.array(special + rand, dtype=np.int64)
+    ks = es.astype(np.float64)
+    ints, floats = np.empty_like(es), np.empty_like(ks)
+    _float_int_many(ks, es, ints, floats)
+    assert np.array_equal(ints, es) and np.array_equal(floats, ks)
+
+
+def test_wrap_angle_range_and_value():
+    """wrap_angle(a) ∈ [−π, π] (up to the round-off of a − 2πk, a few ulp of |a|) and
+    differs from a by a whole number of turns."""
+    xs = np.concatenate([np.random.default_rng(5).uniform(-1e4, 1e4, 5000),
+                         np.arange(-20, 21) * math.pi])
+    out = np.empty_like(xs)
+    _wrap_many(xs, out)
+    assert np.all(np.abs(out) <= math.pi + 8.0 * np.spacing(np.abs(xs) + math.pi))
+    turns = (xs - out) / (2.0 * math.pi)
+    assert np.abs(turns - np.round(turns)).max() < 1e-9
 
 
 @kernel(inline=False, cache=False)
