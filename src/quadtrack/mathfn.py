@@ -141,7 +141,8 @@ def sincos_lanes(x: float) -> tuple[float, float]:
     quadrant by selects, no libm fallback): for loops LLVM vectorises across lanes."""
     # np.floor, not math.floor: numba's math.floor returns an int, and the float -> int64
     # -> float round trip has no AVX2 instruction (LLVM split every such vector into four
-    # scalar conversions: 48 of the paper stage's conversions on an AVX2 host)
+    # scalar conversions each way: 48 of the 66 conversions of the paper's lane stage on
+    # an AVX2 host came from the three sine-cosine pairs)
     k = np.floor(x * TWO_OVER_PI + 0.5)
     s, c = _reduced_sincos(x, k)
     q = k - 4.0 * np.floor(k * 0.25)  # k mod 4 in {0, 1, 2, 3}

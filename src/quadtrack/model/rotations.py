@@ -165,6 +165,7 @@ def euler_rates_dot_drift_t(tr, p: float, q: float, r: float):
 
 @kernel
 def wrap_angle(a: float) -> float:
-    """Wrap an angle to (-π, π]. (np.floor: a float, where math.floor's int would cost
-    a lane loop two conversions with no AVX2 vector form; the same value.)"""
+    """Wrap an angle to [-π, π) (a − 2πk, k = ⌊(a + π)/2π⌋; np.floor keeps k a float,
+    where math.floor's int would cost a lane loop two conversions with no AVX2 vector
+    form: the same value)."""
     return a - 2.0 * math.pi * np.floor((a + math.pi) / (2.0 * math.pi))
