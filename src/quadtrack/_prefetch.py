@@ -235,16 +235,25 @@ def ahead(dispatcher, args) -> None:
     plan = _load_plans().get(pkey)
     if not plan or pkey in _started or not _will_miss(dispatcher, sig):
         return
-    theirs, mine = split(plan, _load_plans().keys(), head=AHEAD_S)
-    if not theirs:
-        return
+    share = _start_helper(plan, dispatcher, head=AHEAD_S)
+    if share:
+        _started.add(pkey)
+        _ahead[pkey] = share
+
+
+def _start_helper(plan: list[dict], dispatcher, head: float = 0.0):
+    """Split ``plan`` (:func:`split`) and start a helper on its share, under the flags
+    ``dispatcher``'s compile pushes for its callees: (this process's share, those flags),
+    or None when there is too little to share or no helper could start."""
+    theirs, mine = split(plan, _load_plans().keys(), head=head)
+    if not theirs:  # too little to share
+        return None
     flags = callee_flags(dispatcher)
     try:
         _helpers.append(_Helper(flags, theirs))
     except OSError:
-        return
-    _started.add(pkey)
-    _ahead[pkey] = (mine, flags)
+        return None
+    return mine, flags
 
 
 def on_miss(cache, sig) -> None:
@@ -265,16 +274,9 @@ def on_miss(cache, sig) -> None:
     if not plan or pkey in _started:
         return
     _started.add(pkey)
-    theirs, mine = split(plan, _load_plans().keys())
-    if not theirs:  # too little to share
-        return
-    # the flags this kernel's compile pushes for its callees, under the current caller's
-    flags = callee_flags(_resolve(fkey))
-    try:
-        _helpers.append(_Helper(flags, theirs))
-    except OSError:
-        return
-    _compile_share(mine, flags)
+    share = _start_helper(plan, _resolve(fkey))
+    if share:
+        _compile_share(*share)
 
 
 def await_callee(cache, sig) -> bool:

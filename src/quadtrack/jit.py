@@ -122,9 +122,6 @@ def interpreted(func):
     run, for a comparison or two; interpreted it costs microseconds and is the same source.
     Only for functions of comparisons and logic (the compiled ones use fast-math arithmetic,
     which may round differently)."""
-    fn = _INTERPRETED.get(func)
-    if fn is not None:
-        return fn
     from numba.core.registry import CPUDispatcher
 
     return _interpreted(func) if isinstance(func, CPUDispatcher) else func

@@ -113,20 +113,20 @@ def model_flags(P) -> tuple[bool, ...]:
     """The :data:`EXACT` flags of one run's true-plant array P (the tests above, read from
     Python)."""
     P = np.ascontiguousarray(P, dtype=float)
-    priority = bool(_py(allocation_priority)(P))  # the vehicle block's: every P has it
+    priority = _read(allocation_priority, P)  # the vehicle block's: every P has it
     if P.shape[0] <= P_STEPS:
         return (False,) * (len(EXACT) - 1) + (priority,)
-    wind = bool(_py(has_wind)(P))
+    wind = _read(has_wind, P)
     wp = P[P_WIND + 1:P_WIND + 1 + NWIND]
-    return (bool(_py(has_motors)(P)), bool(_py(has_environment)(P)), wind,
-            bool(_py(has_dryden)(P)), bool(_py(has_aero)(P)), bool(_py(has_disturbance)(P)),
-            wind and bool(_py(sine_on)(wp)), wind and bool(_py(gust_on)(wp)), priority)
+    return (_read(has_motors, P), _read(has_environment, P), wind,
+            _read(has_dryden, P), _read(has_aero, P), _read(has_disturbance, P),
+            wind and _read(sine_on, wp), wind and _read(gust_on, wp), priority)
 
 
-def _py(switch):
-    """A switch above read from Python: interpreted (:func:`quadtrack.jit.interpreted`), so
-    a first run does not compile what only its loop's type needs."""
-    return interpreted(switch)
+def _read(test, arr) -> bool:
+    """A switch above read from Python: ``test(arr)`` interpreted
+    (:func:`quadtrack.jit.interpreted`), so a first run compiles only what its loop needs."""
+    return bool(interpreted(test)(arr))
 
 
 @dataclass(frozen=True)
@@ -150,8 +150,8 @@ class Flown:
         P = np.ascontiguousarray(P, dtype=float)
         if P.shape[0] <= P_STEPS:
             return cls(held=bool(held))
-        return cls(motors=bool(_py(has_motors)(P)), environment=bool(_py(has_environment)(P)),
-                   sensors=bool(_py(has_sensors)(P)), noise=bool(_py(noise_sources)(P)),
+        return cls(motors=_read(has_motors, P), environment=_read(has_environment, P),
+                   sensors=_read(has_sensors, P), noise=_read(noise_sources, P),
                    held=bool(held))
 
     @classmethod
