@@ -343,6 +343,14 @@ def test_wrap_angle_range_and_value():
     assert np.all(np.abs(out) <= math.pi + 8.0 * np.spacing(np.abs(xs) + math.pi))
     turns = (xs - out) / (2.0 * math.pi)
     assert np.abs(turns - np.round(turns)).max() < 1e-9
+    # its own source over a numpy array (SimulationResult.errors' ψ): the same values
+    # within π, beyond it within the round-off of a − 2πk (the compiled one contracts it)
+    py = wrap_angle.py_func(xs)
+    assert np.all(np.abs(py - out) <= 4.0 * np.spacing(np.abs(xs) + math.pi))
+    small = np.linspace(-math.pi, math.pi, 10_001)[:-1]
+    out_small = np.empty_like(small)
+    _wrap_many(small, out_small)
+    assert np.array_equal(wrap_angle.py_func(small), out_small)
 
 
 @kernel(inline=False, cache=False)

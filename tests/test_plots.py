@@ -327,6 +327,53 @@ assert not [p for p in os.listdir(tmp) if p.endswith(".tmp")]
 """, tmp_path)
 
 
+def test_figure_worker_writes_the_in_process_bytes(tmp_path):
+    _fresh(r"""
+from quadtrack import _figure_worker
+from quadtrack.outputs import OutputDir, write_figures
+run = circle_run()
+worker = _figure_worker.start()
+assert worker.pid > 0
+mine = OutputDir(tmp / "worker")
+names = write_figures(run, mine, worker)
+assert worker.pid == 0  # reaped once it answered
+alone = OutputDir(tmp / "alone")
+assert write_figures(run, alone) == names and mine.written == alone.written == names
+for name in names:
+    assert (tmp / "worker" / name).read_bytes() == (tmp / "alone" / name).read_bytes()
+assert sorted(os.listdir(tmp / "worker")) == sorted([*names, ".quadtrack-manifest.json"])
+""", tmp_path)
+
+
+@pytest.mark.parametrize("how", ["dies", "raises"])
+def test_figure_worker_failure_leaves_the_figures_to_the_caller(tmp_path, how):
+    _fresh(r"""
+from quadtrack import _figure_worker, outputs
+from quadtrack.outputs import OutputDir, write_figures
+if HOW == "dies":  # the worker exits before it answers
+    _figure_worker._serve = lambda jobs, replies: os._exit(3)
+else:  # drawing fails in the worker only (the run_figure_set it imports)
+    real = outputs.run_figure_set
+    outputs.run_figure_set = lambda res: 1 / 0
+worker = _figure_worker.start()
+if HOW == "raises":
+    outputs.run_figure_set = real  # this process draws as usual
+out = OutputDir(tmp / "out")
+names = write_figures(circle_run(), out, worker)
+assert worker.pid == 0 and names and out.written == names
+for name in names:
+    assert (tmp / "out" / name).read_bytes()[:8] == PNG_SIGNATURE
+""".replace("HOW", repr(how)), tmp_path)
+
+
+def test_figure_worker_not_started_where_forking_is_off(monkeypatch):
+    from quadtrack import _figure_worker
+
+    monkeypatch.setenv("QUADTRACK_FIGURE_WORKER", "0")
+    worker = _figure_worker.start()
+    assert worker.pid == 0 and worker.draw(circle_run(), "/nonexistent") is None
+
+
 def test_save_all_does_not_fork_beside_other_threads(monkeypatch):
     import threading
 

@@ -345,6 +345,30 @@ def test_ctrl_c_stops_a_long_run_and_keeps_its_data(tmp_path):
 
 
 @pytest.mark.slow
+def test_ctrl_c_from_a_terminal_still_draws_the_figures(tmp_path):
+    """Ctrl-C at a terminal signals the whole process group, the figure worker too
+    (quadtrack._figure_worker): it ignores it and draws the interrupted run's figures."""
+    sc = tmp_path / "long.toml"
+    sc.write_text("[simulation]\nduration = 20000.0\nlog_rate = 10.0\n")
+    out = tmp_path / "o"
+    proc = subprocess.Popen([*QT, "run", str(sc), "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    _wait_for(out / "timeseries.csv.partial", 20_000, proc)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    m = _strict_json(out / "metrics.json")
+    assert m["status"] == "interrupted" and m["figures"]
+    manifest = _strict_json(out / ".quadtrack-manifest.json")
+    assert manifest["state"] == "complete"
+    for name in m["figures"]:
+        assert name in manifest["files"]
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not [p for p in os.listdir(out) if p.endswith(".tmp")]
+
+
+@pytest.mark.slow
 def test_ctrl_c_in_a_batch_keeps_every_finished_chunk(tmp_path):
     sc = tmp_path / "b.toml"
     sc.write_text("[simulation]\nduration = 40.0\n")

@@ -30,6 +30,18 @@ def usable_cpus() -> int:
         return os.cpu_count() or 1
 
 
+def may_fork() -> bool:
+    """Whether this process may fork a child that goes on running Python: POSIX ``fork``, a
+    second CPU, no other Python thread and numba's threading layer not started (a child
+    inherits only the calling thread, so locks other threads hold would stay held in it)."""
+    import threading
+
+    if not hasattr(os, "fork") or threading.active_count() != 1:
+        return False
+    parallel = sys.modules.get("numba.np.ufunc.parallel")
+    return usable_cpus() > 1 and not getattr(parallel, "_is_initialized", False)
+
+
 def preload_tbb() -> Path | None:
     """Load the TBB shared library from the environment's prefix; return its path."""
     if os.environ.get("NUMBA_THREADING_LAYER", "default").lower() not in ("default", "tbb",

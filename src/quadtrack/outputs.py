@@ -161,22 +161,36 @@ def run_metrics(result: SimulationResult, extra: dict | None = None) -> dict:
     return m
 
 
-def write_figures(result: SimulationResult, out: OutputDir) -> list[str]:
-    """The run figures of any scenario (x-y and 3-D paths against the reference, errors,
-    attitude, rotor speeds against their limits, wrench) and, for the paper's reference
-    (eq 19), the paper's Figs. 2-6 as well."""
+def run_figure_set(result: SimulationResult) -> dict:
+    """The figures of a run, name → Figure: those of any scenario (x-y and 3-D paths
+    against the reference, errors, attitude, rotor speeds against their limits, wrench)
+    and, for the paper's reference (eq 19), the paper's Figs. 2-6 first."""
     from . import plots
 
     figs = plots.run_figures(result)
     if result.info.get("reference", {}).get("type") == "paper":
         figs = {**plots.paper_figures(result), **figs}
-    return out.save_figures(figs)
+    return figs
+
+
+def write_figures(result: SimulationResult, out: OutputDir, worker=None) -> list[str]:
+    """Save :func:`run_figure_set` into ``out``; returns the file names. With a
+    :mod:`figure worker <quadtrack._figure_worker>` started before the run, the worker
+    draws them; if it fails, this process does."""
+    if worker is not None:
+        names = worker.draw(result, out.path)
+        if names is not None:
+            for name in names:
+                out.file(name)
+            return names
+    return out.save_figures(run_figure_set(result))
 
 
 def write_run(result: SimulationResult, outdir: str | Path | OutputDir, *, figures: bool = True,
-              extra: dict | None = None, csv_written: bool = False) -> dict:
+              extra: dict | None = None, csv_written: bool = False, worker=None) -> dict:
     """Write ``result`` into ``outdir`` (timeseries.csv unless ``csv_written``, metrics.json,
-    figures); returns the metrics dict written to metrics.json."""
+    figures, drawn by ``worker`` if given: :func:`write_figures`); returns the metrics dict
+    written to metrics.json."""
     out = outdir if isinstance(outdir, OutputDir) else OutputDir(outdir)
     if csv_written:
         out.file("timeseries.csv")
@@ -184,7 +198,7 @@ def write_run(result: SimulationResult, outdir: str | Path | OutputDir, *, figur
         result.to_csv(out.file("timeseries.csv"))
     m = run_metrics(result, extra)
     if figures:
-        m["figures"] = write_figures(result, out)
+        m["figures"] = write_figures(result, out, worker)
     write_json(out.file("metrics.json"), m)
     out.finish()
     return m
@@ -194,19 +208,23 @@ def simulate_to_directory(scenario, outdir: str | Path, *, engine: str | None = 
                           figures: bool = True, force: bool = False) -> tuple[SimulationResult,
                                                                                dict]:
     """Run ``scenario`` and write its outputs; the compiled engine streams timeseries.csv to
-    disk as it runs (bounded memory whatever the duration)."""
+    disk as it runs (bounded memory whatever the duration). With ``figures``, a figure
+    worker is forked first where it can be (:mod:`quadtrack._figure_worker`: matplotlib
+    imported beside the run)."""
+    from . import _figure_worker
     from .engines import run_adaptive, run_rk4
 
     out = OutputDir(outdir)
     eng = engine or scenario.engine
-    if eng == "rk4":
-        if not force:
-            scenario.check_budget("rk4", stream=True)
-        with CSVLog(out.file("timeseries.csv"), scenario.controller.state_names,
-                    scenario.reference) as log:
-            res = run_rk4(scenario, force=True, sink=log)
-        m = write_run(res, out, figures=figures, csv_written=True)
-    else:
-        res = run_adaptive(scenario, force=force)
-        m = write_run(res, out, figures=figures)
+    if eng == "rk4" and not force:
+        scenario.check_budget("rk4", stream=True)
+    with _figure_worker.start() if figures else contextlib.nullcontext() as worker:
+        if eng == "rk4":
+            with CSVLog(out.file("timeseries.csv"), scenario.controller.state_names,
+                        scenario.reference) as log:
+                res = run_rk4(scenario, force=True, sink=log)
+            m = write_run(res, out, figures=figures, csv_written=True, worker=worker)
+        else:
+            res = run_adaptive(scenario, force=force)
+            m = write_run(res, out, figures=figures, worker=worker)
     return res, m

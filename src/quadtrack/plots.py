@@ -642,18 +642,10 @@ def save_figures(figs: Mapping[str, Figure], outdir: str | Path, prefix: str = "
 
 
 def _may_fork() -> bool:
-    """Whether a forked child may share the saving: POSIX ``fork``, a second CPU, no other
-    Python thread and numba's threading layer not started (a child inherits only the
-    calling thread, so locks other threads hold would stay held in it)."""
-    import sys
-    import threading
+    """Whether a forked child may share the saving (:func:`quadtrack._threads.may_fork`)."""
+    from ._threads import may_fork
 
-    from ._threads import usable_cpus
-
-    if not hasattr(os, "fork") or threading.active_count() != 1:
-        return False
-    parallel = sys.modules.get("numba.np.ufunc.parallel")
-    return usable_cpus() > 1 and not getattr(parallel, "_is_initialized", False)
+    return may_fork()
 
 
 def save_all(pairs: Sequence[tuple[Figure, str | Path]]) -> None:

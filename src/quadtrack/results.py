@@ -79,12 +79,15 @@ class SimulationResult:
         raise KeyError(f"unknown column {name!r}; states are {STATE_NAMES}")
 
     def errors(self) -> dict[str, np.ndarray]:
-        """Tracking errors e = actual − desired: e_x, e_y, e_z [m] and e_psi [rad, wrapped]."""
+        """Tracking errors e = actual − desired: e_x, e_y, e_z [m] and e_psi [rad, wrapped to
+        [−π, π) by wrap_angle's own source over the whole array: no compiled call per sample,
+        none to load in a process that did not fly; the compiled values within π, beyond it
+        to the round-off of ψ − 2πk]."""
         return {
             "x": self.x[:, 0] - self.ref[:, 0, 0],
             "y": self.x[:, 1] - self.ref[:, 1, 0],
             "z": self.x[:, 2] - self.ref[:, 2, 0],
-            "psi": np.array([wrap_angle(a) for a in self.x[:, 8] - self.ref[:, 3, 0]]),
+            "psi": wrap_angle.py_func(self.x[:, 8] - self.ref[:, 3, 0]),
         }
 
     def columns(self) -> dict[str, np.ndarray]:
