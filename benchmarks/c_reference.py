@@ -39,6 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from run_benchmarks import VARIED  # the same varied paper runs as make bench
+
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "benchmarks" / "c_reference" / "paper_loop.c"
 OUT = ROOT / "benchmarks" / "c_reference.json"
@@ -54,26 +57,9 @@ TOLERANCE = 1e-12
 #: position offsets uniform in ±2 m and Euler offsets in ±0.2 rad, after a warm-up
 _QT_BATCH = r"""
 import json, sys, time
-import numpy as np
-from collections.abc import Sequence
 from quadtrack.config import load_scenario
 from quadtrack.engines import run_batch
-from quadtrack.simulation import InitialState
-
-class Varied(Sequence):
-    def __init__(self, base, n, seed):
-        rng = np.random.default_rng(seed)
-        self.base, self.n = base, n
-        self.dp = rng.uniform(-2.0, 2.0, (n, 3))
-        self.de = rng.uniform(-0.2, 0.2, (n, 3))
-    def __len__(self):
-        return self.n
-    def __getitem__(self, i):
-        b = self.base.initial
-        return self.base.with_(initial=InitialState(
-            position=tuple(np.add(b.position, self.dp[i])),
-            euler=tuple(np.add(b.euler, self.de[i]))))
-
+""" + VARIED + r"""
 n = int(sys.argv[1])
 base = load_scenario("paper")
 run_batch(Varied(base.with_(duration=0.05), 4, 0), engine="lanes")  # load the kernel

@@ -61,12 +61,11 @@ print(json.dumps({"import_s": t1 - t0, "rk4_first_call_s": t3 - t2,
                   "rk4_zoh_first_call_s": t4 - t3, "batch_first_call_s": t5 - t4}))
 """
 
-_BATCH = r"""
-import json, resource, sys, time
+#: N paper runs with varied initial states (position ± 2 m, Euler angles ± 0.2 rad, uniform,
+#: seeded), built on access; shared by the subprocess scripts here and in c_reference.py
+VARIED = r"""
 import numpy as np
 from collections.abc import Sequence
-from quadtrack.config import load_scenario
-from quadtrack.engines import run_batch
 from quadtrack.simulation import InitialState
 
 class Varied(Sequence):
@@ -83,7 +82,14 @@ class Varied(Sequence):
         return self.base.with_(initial=InitialState(
             position=tuple(np.add(b.position, self.dp[i])),
             euler=tuple(np.add(b.euler, self.de[i]))))
+"""
 
+_BATCH = r"""
+import json, resource, sys, time
+from quadtrack.config import load_scenario
+from quadtrack.engines import run_batch
+
+""" + VARIED + r"""
 n = int(sys.argv[2])
 base = load_scenario(sys.argv[1])
 if len(sys.argv) > 3 and sys.argv[3] == "models":  # every model on, a seed per run
