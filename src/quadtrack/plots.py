@@ -648,43 +648,86 @@ def _may_fork() -> bool:
     return may_fork()
 
 
+_TOKEN = 4  #: bytes of one figure's index in :func:`save_all`'s pipes (≤ PIPE_BUF: atomic)
+
+
+def _claim(fd: int) -> int | None:
+    """The next figure index from :func:`save_all`'s queue, or None when it is empty."""
+    b = os.read(fd, _TOKEN)
+    return int.from_bytes(b, "little") if len(b) == _TOKEN else None
+
+
+def _cost(fig: Figure) -> int:
+    """A figure's rendering cost, roughly: its axes and their lines (to save the largest
+    first, so the two processes finish close together)."""
+    return sum(4 + len(ax.lines) for ax in fig.axes)
+
+
 def save_all(pairs: Sequence[tuple[Figure, str | Path]]) -> None:
     """Save each ``(figure, path)`` with :func:`save_figure`; with two or more figures on a
-    machine with a second CPU, a forked child saves every other one (rendering a PNG is
-    pure Python and C on one core; the paper's 11 figures take 2.0 s on one, ≈ 1.1 s on two).
+    machine with a second CPU, a forked child shares the saving (rendering a PNG is pure
+    Python and C on one core; the paper's 11 figures take 2.5 s on one). The two take the
+    figures one at a time from a queue, largest first, so neither waits for the other
+    (every other figure each left one process 1.4 s of the 2.5 and the other 1.05).
 
-    Every file is complete or absent, as with :func:`save_figure`: a child that fails leaves
-    its figures to this process, which saves them again (and raises if that fails too).
+    Every file is complete or absent, as with :func:`save_figure`: the figures a child
+    did not confirm (it failed, or died) are saved by this process, and a failure here
+    stops nothing else: every figure that can be saved is, then the first error is raised.
     """
     import sys
 
     pairs = list(pairs)
-    if len(pairs) < 2 or not _may_fork():
+    n = len(pairs)
+    if n < 2 or n * _TOKEN > 4096 or not _may_fork():  # the queue fits a pipe's buffer
         for fig, path in pairs:
             save_figure(fig, path)
         return
-    mine, theirs = pairs[0::2], pairs[1::2]
+    order = sorted(range(n), key=lambda i: -_cost(pairs[i][0]))
+    queue_r, queue_w = os.pipe()
+    os.write(queue_w, b"".join(i.to_bytes(_TOKEN, "little") for i in order))
+    os.close(queue_w)  # an empty queue then reads as end of file
+    done_r, done_w = os.pipe()
     for stream in (sys.stdout, sys.stderr):
         stream.flush()  # or the child would write the buffered text a second time
     pid = os.fork()
     if pid == 0:  # the child: save, then leave at once (no atexit, no buffers of the parent)
         code = 1
         try:
-            for fig, path in theirs:
-                save_figure(fig, path)
+            os.close(done_r)
+            while (i := _claim(queue_r)) is not None:
+                save_figure(*pairs[i])
+                os.write(done_w, i.to_bytes(_TOKEN, "little"))  # confirmed once on disk
             code = 0
-        except BaseException:  # any failure: said by the exit code; the parent saves again
+        except BaseException:  # any failure: what it did not confirm, the parent saves
             pass
         finally:
             os._exit(code)
+    os.close(done_w)
+    saved: set[int] = set()
+    error: Exception | None = None
     try:
-        for fig, path in mine:
-            save_figure(fig, path)
+        while (i := _claim(queue_r)) is not None:
+            try:
+                save_figure(*pairs[i])
+                saved.add(i)
+            except Exception as exc:  # the rest of the queue is the child's; raised below
+                error = exc
+                break
     finally:
-        _, status = os.waitpid(pid, 0)
-    if status != 0:
-        for fig, path in theirs:
-            save_figure(fig, path)
+        os.waitpid(pid, 0)
+        with os.fdopen(done_r, "rb") as fh:
+            confirmed = fh.read()
+        os.close(queue_r)
+    saved.update(int.from_bytes(confirmed[k:k + _TOKEN], "little")
+                 for k in range(0, len(confirmed), _TOKEN))
+    for i in range(n):
+        if i not in saved:
+            try:
+                save_figure(*pairs[i])
+            except Exception as exc:
+                error = error or exc
+    if error is not None:
+        raise error
 
 
 def robustness_figure(cells, conditions) -> Figure:
