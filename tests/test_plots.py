@@ -327,6 +327,19 @@ assert not [p for p in os.listdir(tmp) if p.endswith(".tmp")]
 """, tmp_path)
 
 
+def test_save_all_child_that_dies_leaves_its_figure_to_the_parent(tmp_path):
+    _fresh(r"""
+figs = list(plots.paper_figures(circle_run()).values())[:4]
+real, parent = plots.save_figure, os.getpid()
+# the child dies on the first figure it takes from the queue, before confirming it
+plots.save_figure = lambda fig, path: os._exit(9) if os.getpid() != parent else real(fig, path)
+paths = [tmp / f"{i}.png" for i in range(4)]
+plots.save_all(list(zip(figs, paths)))
+assert all(p.read_bytes()[:8] == PNG_SIGNATURE for p in paths)
+assert sorted(os.listdir(tmp)) == [f"{i}.png" for i in range(4)]
+""", tmp_path)
+
+
 def test_figure_worker_writes_the_in_process_bytes(tmp_path):
     _fresh(r"""
 from quadtrack import _figure_worker
