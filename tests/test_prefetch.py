@@ -124,3 +124,31 @@ def test_a_helper_that_cannot_compile_says_so_and_one_that_dies_is_not_waited_fo
 def test_the_helper_can_be_turned_off(monkeypatch):
     monkeypatch.setenv("QUADTRACK_PREFETCH", "0")
     assert not _prefetch._enabled()
+
+
+def test_when_free_waits_for_the_helper_and_is_at_once_without_one(monkeypatch):
+    """The figure worker's imports wait for the second core (quadtrack._figure_worker): a
+    hook registered before a run waits while the helper that ahead() found at work
+    compiles, runs once this process has read the helper's last word, and runs at once at
+    an ahead() with no helper at work (a cached or unplanned kernel)."""
+    from quadtrack.engines.fixed_step import rk4_loop
+
+    calls: list[str] = []
+    monkeypatch.setattr(_prefetch, "_free_hooks", [])
+    monkeypatch.setattr(_prefetch, "_armed", [])
+    bogus = {"func": "quadtrack.no_such_module:f", "sig": "()", "types": "", "seconds": 1.0}
+    h = _prefetch._Helper(_prefetch.callee_flags(rk4_loop), [bogus])
+    monkeypatch.setattr(_prefetch, "_helpers", [h])
+    try:
+        _prefetch.when_free(lambda: calls.append("busy"))
+        _prefetch.ahead(rk4_loop, ())
+        _prefetch.poll_free()
+        assert calls == []  # the helper is starting: not free
+        assert h.wait_for(0) is False  # its last word read: the core is free
+        assert calls == ["busy"]
+    finally:
+        h.close()
+    monkeypatch.setattr(_prefetch, "_helpers", [])
+    _prefetch.when_free(lambda: calls.append("idle"))
+    _prefetch.ahead(rk4_loop, ())  # no plan for these arguments: no helper
+    assert calls == ["busy", "idle"]

@@ -172,10 +172,11 @@ def _install_guards(caching) -> None:
     def load_overload(self, sig, target_context):
         if not getattr(self._impl.locator, "quadtrack_cache", False):
             return load(self, sig, target_context)
+        from . import _prefetch
+
+        _prefetch.poll_free()  # a helper that has finished frees the second core
         cres = guarded_load(self, sig, target_context)
         if cres is None:  # a miss: compile on both cores where a plan says how
-            from . import _prefetch
-
             if _prefetch.await_callee(self, sig):
                 cres = guarded_load(self, sig, target_context)
             else:

@@ -3,8 +3,10 @@ while the run compiles and flies, off this process's path.
 
 Importing matplotlib and the plotting module takes ≈ 0.5 s, and a figure's first text
 loads the font: time a command that draws figures otherwise spends after its run, on one
-core, while the second core waits. :func:`start` forks a worker that does that at once and
-then waits for a job; :meth:`FigureWorker.draw` sends it the finished result, and the
+core, while the second core waits. :func:`start` forks a worker that does that once the
+second core is free (:meth:`FigureWorker.go`: on a first run, when the compile's helper
+process is done, :func:`quadtrack._prefetch.when_free`; at once on a cached run) or its job
+arrives; :meth:`FigureWorker.draw` sends it the finished result, and the
 worker builds the figures and saves them (:func:`quadtrack.plots.save_all`: on two cores),
 then answers with the file names. The figures are those :func:`outputs.run_figure_set`
 makes in this process, byte for byte.
@@ -26,6 +28,7 @@ import sys
 from pathlib import Path
 
 _LEN = struct.Struct("<Q")
+_GO = "go"  #: the word that starts the worker's imports before its job
 
 
 def _enabled() -> bool:
@@ -76,15 +79,18 @@ def _warm_up() -> None:
 
 
 def _serve(jobs: int, replies: int) -> int:
-    """The worker: warm up, take one job (result, directory), draw it, answer."""
+    """The worker: wait for the word "go" or the job, warm up, take the job (result,
+    directory), draw it, answer."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    job = _receive(jobs)
     try:
         _warm_up()
     except Exception:  # the job will fail the same way and say so; the caller draws
         pass
-    job = _receive(jobs)
-    if job is None:
-        return 0
+    if job == _GO:
+        job = _receive(jobs)
+    if not isinstance(job, tuple) or len(job) != 2:
+        return 0  # the caller closed the pipe: no figures wanted
     result, directory = job
     try:
         from .outputs import run_figure_set
@@ -103,6 +109,17 @@ class FigureWorker:
 
     def __init__(self, pid: int, jobs: int, replies: int) -> None:
         self.pid, self._jobs, self._replies = pid, jobs, replies
+        self._went = False
+
+    def go(self) -> None:
+        """Let the worker import now (the second core is free: :func:`quadtrack._prefetch.
+        when_free`); without it, it imports when its job arrives."""
+        if self.pid > 0 and not self._went:
+            self._went = True
+            try:
+                _send(self._jobs, _GO)
+            except OSError:  # it died: draw() finds out and leaves the figures to the caller
+                pass
 
     def draw(self, result, directory: str | Path) -> list[str] | None:
         """The figures of ``result`` saved into ``directory`` by the worker; their file

@@ -164,6 +164,7 @@ class _Helper:
             word, _, i = line.strip().partition(" ")
             if i.isdigit():
                 self.done[int(i)] = word == "ok"
+        poll_free()
         return self.done.get(index, False)
 
     def running(self) -> bool:
@@ -174,6 +175,7 @@ class _Helper:
             self.proc.kill()
         with contextlib.suppress(Exception):
             self.proc.wait(timeout=10)
+        poll_free()
 
 
 _helpers: list[_Helper] = []
@@ -182,6 +184,10 @@ _started: set[str] = set()  #: the plans this process has acted on (each once)
 #: plans whose helper :func:`ahead` started: this process's share and the flags, compiled
 #: at the kernel's miss
 _ahead: dict[str, tuple[list[dict], object]] = {}
+#: Callables waiting for the second core to be free of compile work (:func:`when_free`):
+#: until the next :func:`ahead` decides, then (armed) until its helper is done.
+_free_hooks: list = []
+_armed: list = []
 #: What :func:`ahead`'s caller compiles before the kernel's call, in seconds of a first run
 #: (the paper's reference at t = 0: ≈ 0.5–0.6 s): the helper's head start.
 AHEAD_S = 0.6
@@ -215,7 +221,37 @@ def _will_miss(dispatcher, sig) -> bool:
         return False
 
 
+def when_free(hook) -> None:
+    """Call ``hook()`` once the second core is free of a first compile's work: at the next
+    :func:`ahead` if it starts no helper (a cached kernel: at once), else once its helper
+    has finished (:func:`poll_free`, at this process's next cache lookup or read of the
+    helper's words). For work that would otherwise share the two cores with the compile
+    (the figure worker's imports), never for anything the compile waits on."""
+    _free_hooks.append(hook)
+
+
+def _run(hooks: list) -> None:
+    while hooks:
+        with contextlib.suppress(Exception):
+            hooks.pop(0)()
+
+
+def poll_free() -> None:
+    """Run the armed :func:`when_free` hooks if no helper is compiling any more."""
+    if _armed and not any(h.running() for h in _helpers):
+        _run(_armed)
+
+
 def ahead(dispatcher, args) -> None:
+    """:func:`_ahead_start`, then the :func:`when_free` hooks: at once if no helper is at
+    work, else armed for :func:`poll_free`."""
+    _ahead_start(dispatcher, args)
+    _armed.extend(_free_hooks)
+    _free_hooks.clear()
+    poll_free()
+
+
+def _ahead_start(dispatcher, args) -> bool:
     """Before a planned kernel is called with ``args``: when the call will compile it (a
     cache miss), start the helper on its share now, counted :data:`AHEAD_S` ahead, so it
     works while this process compiles what comes before the call (a run's reference at
@@ -225,20 +261,21 @@ def ahead(dispatcher, args) -> None:
     the plan and :data:`AHEAD_S`, never by timing."""
     if dispatcher.overloads or _local_depth[0] or not _enabled() or \
             any(h.running() for h in _helpers):
-        return  # (the kernel in this process already: typing the arguments, ≈ 0.2 ms, is
-        # not repeated at every run; a later signature's miss gets its helper at the miss)
+        return False  # (the kernel in this process already: typing the arguments, ≈ 0.2
+        # ms, is not repeated at every run; a later signature's miss gets its helper then)
     try:
         sig = tuple(dispatcher.typeof_pyval(a) for a in args)
     except Exception:  # an argument numba cannot type: the call raises it
-        return
+        return False
     pkey = f"{func_key(dispatcher.py_func)}{sig_key(sig)}"
     plan = _load_plans().get(pkey)
     if not plan or pkey in _started or not _will_miss(dispatcher, sig):
-        return
+        return False
     share = _start_helper(plan, dispatcher, head=AHEAD_S)
     if share:
         _started.add(pkey)
         _ahead[pkey] = share
+    return bool(share)
 
 
 def _start_helper(plan: list[dict], dispatcher, head: float = 0.0):

@@ -211,7 +211,7 @@ def simulate_to_directory(scenario, outdir: str | Path, *, engine: str | None = 
     disk as it runs (bounded memory whatever the duration). With ``figures``, a figure
     worker is forked first where it can be (:mod:`quadtrack._figure_worker`: matplotlib
     imported beside the run)."""
-    from . import _figure_worker
+    from . import _figure_worker, _prefetch
     from .engines import run_adaptive, run_rk4
 
     out = OutputDir(outdir)
@@ -219,6 +219,10 @@ def simulate_to_directory(scenario, outdir: str | Path, *, engine: str | None = 
     if eng == "rk4" and not force:
         scenario.check_budget("rk4", stream=True)
     with _figure_worker.start() if figures else contextlib.nullcontext() as worker:
+        if worker is not None and eng == "rk4":  # imports once a first compile leaves
+            _prefetch.when_free(worker.go)     # the second core (at once if cached)
+        elif worker is not None:
+            worker.go()
         if eng == "rk4":
             with CSVLog(out.file("timeseries.csv"), scenario.controller.state_names,
                         scenario.reference) as log:
