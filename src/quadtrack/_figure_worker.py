@@ -24,7 +24,6 @@ import os
 import pickle
 import signal
 import struct
-import sys
 from pathlib import Path
 
 _LEN = struct.Struct("<Q")
@@ -32,12 +31,9 @@ _GO = "go"  #: the word that starts the worker's imports before its job
 
 
 def _enabled() -> bool:
-    if os.environ.get("QUADTRACK_FIGURE_WORKER", "1").strip().lower() in ("0", "false", "no",
-                                                                         "off"):
-        return False
-    from ._threads import may_fork
+    from ._threads import may_fork, switched_off
 
-    return may_fork()
+    return not switched_off("QUADTRACK_FIGURE_WORKER") and may_fork()
 
 
 def _send(fd: int, obj: object) -> None:
@@ -164,21 +160,17 @@ def start() -> FigureWorker:
     without a worker, whose :meth:`~FigureWorker.draw` leaves the figures to the caller."""
     if not _enabled():
         return FigureWorker(0, -1, -1)
+    from ._threads import fork_child
+
     job_r, job_w = os.pipe()
     reply_r, reply_w = os.pipe()
-    for stream in (sys.stdout, sys.stderr):
-        stream.flush()  # or the child would write the buffered text a second time
-    pid = os.fork()
-    if pid == 0:  # the worker: serve one job, then leave at once (no atexit, no buffers)
-        code = 1
-        try:
-            os.close(job_w)
-            os.close(reply_r)
-            code = _serve(job_r, reply_w)
-        except BaseException:
-            pass
-        finally:
-            os._exit(code)
+
+    def worker() -> int:  # serve one job, then leave at once
+        os.close(job_w)
+        os.close(reply_r)
+        return _serve(job_r, reply_w)
+
+    pid = fork_child(worker)
     os.close(job_r)
     os.close(reply_w)
     return FigureWorker(pid, job_w, reply_r)

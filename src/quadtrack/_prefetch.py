@@ -75,11 +75,9 @@ def sig_key(sig) -> str:
 
 
 def _enabled() -> bool:
-    if os.environ.get("QUADTRACK_PREFETCH", "1").strip() in ("0", "false", "no", "off"):
-        return False
-    from ._threads import usable_cpus
+    from ._threads import switched_off, usable_cpus
 
-    return usable_cpus() > 1
+    return not switched_off("QUADTRACK_PREFETCH") and usable_cpus() > 1
 
 
 @functools.cache
@@ -251,7 +249,7 @@ def ahead(dispatcher, args) -> None:
     poll_free()
 
 
-def _ahead_start(dispatcher, args) -> bool:
+def _ahead_start(dispatcher, args) -> None:
     """Before a planned kernel is called with ``args``: when the call will compile it (a
     cache miss), start the helper on its share now, counted :data:`AHEAD_S` ahead, so it
     works while this process compiles what comes before the call (a run's reference at
@@ -261,21 +259,20 @@ def _ahead_start(dispatcher, args) -> bool:
     the plan and :data:`AHEAD_S`, never by timing."""
     if dispatcher.overloads or _local_depth[0] or not _enabled() or \
             any(h.running() for h in _helpers):
-        return False  # (the kernel in this process already: typing the arguments, ≈ 0.2
+        return  # (the kernel in this process already: typing the arguments, ≈ 0.2
         # ms, is not repeated at every run; a later signature's miss gets its helper then)
     try:
         sig = tuple(dispatcher.typeof_pyval(a) for a in args)
     except Exception:  # an argument numba cannot type: the call raises it
-        return False
+        return
     pkey = f"{func_key(dispatcher.py_func)}{sig_key(sig)}"
     plan = _load_plans().get(pkey)
     if not plan or pkey in _started or not _will_miss(dispatcher, sig):
-        return False
+        return
     share = _start_helper(plan, dispatcher, head=AHEAD_S)
     if share:
         _started.add(pkey)
         _ahead[pkey] = share
-    return bool(share)
 
 
 def _start_helper(plan: list[dict], dispatcher, head: float = 0.0):

@@ -30,6 +30,31 @@ def usable_cpus() -> int:
         return os.cpu_count() or 1
 
 
+def switched_off(variable: str) -> bool:
+    """Whether the environment switch ``variable`` (on by default) is set to 0, false, no
+    or off (any case): ``QUADTRACK_PREFETCH``, ``QUADTRACK_FIGURE_WORKER``."""
+    return os.environ.get(variable, "1").strip().lower() in ("0", "false", "no", "off")
+
+
+def fork_child(body) -> int:
+    """Fork a child that runs ``body()`` (its return value the exit code; 1 if it raises)
+    and leaves at once, with no atexit handlers and none of the parent's buffered output
+    (flushed before the fork, or the child would write it a second time); returns the
+    child's pid in the parent. Call it only where :func:`may_fork` allows."""
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    pid = os.fork()
+    if pid == 0:
+        code = 1
+        try:
+            code = body()
+        except BaseException:  # said by the exit code: the caller does the work itself
+            pass
+        finally:
+            os._exit(code)
+    return pid
+
+
 def may_fork() -> bool:
     """Whether this process may fork a child that goes on running Python: POSIX ``fork``, a
     second CPU, no other Python thread and numba's threading layer not started (a child

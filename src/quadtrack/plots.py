@@ -674,7 +674,7 @@ def save_all(pairs: Sequence[tuple[Figure, str | Path]]) -> None:
     did not confirm (it failed, or died) are saved by this process, and a failure here
     stops nothing else: every figure that can be saved is, then the first error is raised.
     """
-    import sys
+    from ._threads import fork_child
 
     pairs = list(pairs)
     n = len(pairs)
@@ -687,21 +687,15 @@ def save_all(pairs: Sequence[tuple[Figure, str | Path]]) -> None:
     os.write(queue_w, b"".join(i.to_bytes(_TOKEN, "little") for i in order))
     os.close(queue_w)  # an empty queue then reads as end of file
     done_r, done_w = os.pipe()
-    for stream in (sys.stdout, sys.stderr):
-        stream.flush()  # or the child would write the buffered text a second time
-    pid = os.fork()
-    if pid == 0:  # the child: save, then leave at once (no atexit, no buffers of the parent)
-        code = 1
-        try:
-            os.close(done_r)
-            while (i := _claim(queue_r)) is not None:
-                save_figure(*pairs[i])
-                os.write(done_w, i.to_bytes(_TOKEN, "little"))  # confirmed once on disk
-            code = 0
-        except BaseException:  # any failure: what it did not confirm, the parent saves
-            pass
-        finally:
-            os._exit(code)
+
+    def child() -> int:  # any failure: what it did not confirm, the parent saves
+        os.close(done_r)
+        while (i := _claim(queue_r)) is not None:
+            save_figure(*pairs[i])
+            os.write(done_w, i.to_bytes(_TOKEN, "little"))  # confirmed once on disk
+        return 0
+
+    pid = fork_child(child)
     os.close(done_w)
     saved: set[int] = set()
     error: Exception | None = None
