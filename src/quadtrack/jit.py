@@ -40,9 +40,10 @@ from numba import njit
 from numba import types as nbtypes
 from numba.extending import NativeValue, models, register_model, typeof_impl, unbox
 
-from . import _numba_patches
+from . import _numba_patches, _numba_symbols
 
 _numba_patches.install()  # compile time: numba's inliner and flag comparisons (see there)
+_numba_symbols.install()  # one machine code per symbol: a caller runs the code it was built with
 
 FASTMATH = {"contract", "arcp", "nsz", "afn"}
 
