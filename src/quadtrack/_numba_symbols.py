@@ -30,14 +30,14 @@ import re
 
 #: Appended to a renamed copy's name, then its content hash (16 hex digits).
 SUFFIX = ".qt"
+_SUFFIXED = re.compile(re.escape(SUFFIX) + "[0-9a-f]{16}$")
 _MANGLED = "_ZN"  # numba's mangled functions; C helpers (NRT_incref …) are left alone
 INSTALLED: list[bool] = []
 
 
 def _base(name: str) -> str:
     """The name without an earlier content suffix (a copy of a copy is renamed afresh)."""
-    i = name.find(SUFFIX)
-    return name if i < 0 else name[:i]
+    return _SUFFIXED.sub("", name)
 
 
 def _digest(fn) -> str:
@@ -78,7 +78,7 @@ def name_copies_by_content(module) -> int:
 def copies_in(module) -> list[str]:
     """The content-named copies defined in an llvmlite ``module`` (tests, inspection)."""
     return [f.name for f in module.functions
-            if not f.is_declaration and re.search(re.escape(SUFFIX) + "[0-9a-f]{16}$", f.name)]
+            if not f.is_declaration and _SUFFIXED.search(f.name)]
 
 
 def install() -> bool:
