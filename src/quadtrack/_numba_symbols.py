@@ -20,7 +20,8 @@ compiled with, whether it was compiled in this process or loaded from the cache.
 copies still share one name, so linking still merges them. The library's own exported
 functions and numba's C helpers (``NRT_*``) keep their names. This changes which code
 runs, not what compiles, so it is installed whatever ``QUADTRACK_NUMBA_PATCHES`` says:
-a cache must not mix code built both ways. Tested in tests/test_numba_symbols.py.
+a cache must not mix code built both ways. Like the compile patches, it serves any numba
+code compiled in the process once quadtrack is imported. Tested in tests/test_numba_symbols.py.
 """
 
 from __future__ import annotations
