@@ -47,10 +47,6 @@ def test_cold_warm_and_order_give_the_same_bits(tmp_path):
     assert np.array_equal(cold, cold_callee_first)
 
 
-def _module(body: str):
-    return ll.parse_assembly(body)
-
-
 _LEAF = """
 define linkonce_odr double @_ZN4leafE(double %x) {{
   %y = fmul contract double %x, {c}
@@ -75,7 +71,7 @@ def _names(m) -> dict[str, str]:
 
 
 def test_copies_are_named_by_their_code():
-    a, b, c = (_module(_LEAF.format(c=c)) for c in ("2.0", "2.0", "3.0"))
+    a, b, c = (ll.parse_assembly(_LEAF.format(c=c)) for c in ("2.0", "2.0", "3.0"))
     for m in (a, b, c):
         assert sym.name_copies_by_content(m) == 2  # the leaf and the middle copy
         m.verify()
@@ -95,7 +91,7 @@ def test_copies_are_named_by_their_code():
 
 
 def test_a_recursive_cycle_is_named_and_stops():
-    m = _module("""
+    m = ll.parse_assembly("""
 define linkonce_odr double @_ZN4pingE(double %x) {
   %c = fcmp olt double %x, 1.0
   br i1 %c, label %done, label %more

@@ -33,7 +33,6 @@ import re
 SUFFIX = ".qt"
 _SUFFIXED = re.compile(re.escape(SUFFIX) + "[0-9a-f]{16}$")
 _MANGLED = "_ZN"  # numba's mangled functions; C helpers (NRT_incref …) are left alone
-INSTALLED: list[bool] = []
 
 
 def _base(name: str) -> str:
@@ -86,8 +85,6 @@ def install() -> bool:
     """Wrap numba's ``CPUCodeLibrary._optimize_final_module`` so that the linked copies
     are renamed by content once the module is optimised (once per process; False on a
     numba without that method, which is then left alone)."""
-    if INSTALLED:
-        return True
     try:
         from numba.core.codegen import CPUCodeLibrary
     except ImportError:  # pragma: no cover - another numba
@@ -95,6 +92,8 @@ def install() -> bool:
     optimize = getattr(CPUCodeLibrary, "_optimize_final_module", None)
     if optimize is None:  # pragma: no cover - another numba
         return False
+    if hasattr(optimize, "__wrapped__"):  # installed already
+        return True
 
     def _optimize_final_module(self):
         optimize(self)
@@ -102,5 +101,4 @@ def install() -> bool:
 
     _optimize_final_module.__wrapped__ = optimize
     CPUCodeLibrary._optimize_final_module = _optimize_final_module
-    INSTALLED.append(True)
     return True
