@@ -3,6 +3,7 @@ machine's resources or by its own latency? (benchmarks/README.md, "What stands b
 lanes and 800 runs/s").
 
     .venv/bin/python benchmarks/stage_mca.py [--kind paper] [--avx2] [--llvm-option OPT]
+    .venv/bin/python benchmarks/stage_mca.py --save loop.txt   # also the loop and llvm-mca's report
 
 The VM has no hardware counters, so what binds the stage cannot be read from the core.
 LLVM's machine-code analyser ``llvm-mca`` simulates a core's out-of-order pipeline on a
@@ -17,15 +18,18 @@ iteration in steady state, and how much of an iteration the next one hides (1 âˆ
 alone: 0 when one iteration must finish before the next can start). Then the same stage is
 timed alone on the host (a compiled loop calling it on one group of 32 runs, its state read
 from 16 rotating copies so nothing is loop-invariant; the clock from a dependent
-multiply-add chain, `fma_peak.py`), in cycles per 8 lanes, beside the model's.
+multiply-add chain, `fma_peak.py`), in cycles per iteration (8 lanes for AVX-512, 4 for
+AVX2), beside the model's.
 
-The newest llvm-mca on the path is used. The default compile (AVX-512) is analysed with
-the ``znver5`` model where that llvm-mca has one (LLVM 19 and later, e.g. Debian's
-``llvm-19``: in LLVM 19 it is Zen 4's scheduling, one 512-bit multiply-add a cycle where
-Zen 5 has two), else with the Ice Lake server model (LLVM 14, this image's own);
-``--avx2`` recompiles for Zen 3 (AVX2, ``NUMBA_CPU_NAME=znver3``) and uses the Zen 3
-model. All are proxies for this core; what they agree on is the shape of the bound, not
-its cycles. Needs ``llvm-mca`` or ``llvm-mca-NN`` on the path; exit code 2 without it.
+The newest llvm-mca on the path is used. The default compile is the host's. AVX-512 code
+(``zmm`` registers in the loop) is analysed with the ``znver5`` model where that llvm-mca
+has one (LLVM 19 and later, e.g. Debian's ``llvm-19``: in LLVM 19 it is Zen 4's
+scheduling, one 512-bit multiply-add a cycle where Zen 5 has two), else with the Ice Lake
+server model (LLVM 14, this image's own). AVX2 code (a Zen 3 host) is analysed with the
+Zen 3 model. ``--avx2`` recompiles for Zen 3 (AVX2, ``NUMBA_CPU_NAME=znver3``) on any host
+and uses the Zen 3 model. All are proxies for this core; what they agree on is the shape
+of the bound, not its cycles. Needs ``llvm-mca`` or ``llvm-mca-NN`` on the path; exit code
+2 without it.
 """
 
 from __future__ import annotations
@@ -143,7 +147,8 @@ def _time_stage(kind: str, scenario: str, reps: int = 100_000) -> tuple[float, f
     return ns, clock_ghz()
 
 
-def _run_mca(tool: str, cpu: str, body: Path, iterations: int) -> dict[str, float]:
+def _run_mca(tool: str, cpu: str, body: Path, iterations: int) -> tuple[dict[str, float], str]:
+    """llvm-mca's total cycles and block throughput for ``iterations``, and its report."""
     text = subprocess.run([tool, f"-mcpu={cpu}", f"-iterations={iterations}", str(body)],
                           capture_output=True, text=True)
     if text.returncode != 0:
@@ -152,7 +157,7 @@ def _run_mca(tool: str, cpu: str, body: Path, iterations: int) -> dict[str, floa
     for key in ("Total Cycles", "Block RThroughput"):
         m = re.search(rf"{key}:\s+([\d.]+)", text.stdout)
         out[key] = float(m.group(1)) if m else float("nan")
-    return out
+    return out, text.stdout
 
 
 def _inner(args: argparse.Namespace) -> int:
@@ -175,12 +180,16 @@ def _inner(args: argparse.Namespace) -> int:
     end = re.search(r"^_ZN7cpython|^cfunc\.", func, re.M)
     body = loop_body(func[:end.start()] if end else func)
     tool = _mca()
-    cpu = "znver3" if args.avx2 else _zmm_model(tool)
+    wide = any("zmm" in line for line in body)  # the host's own code may be AVX2 (Zen 3)
+    cpu = _zmm_model(tool) if wide else "znver3"
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "loop.s"
         path.write_text("\n".join(body) + "\n")
-        one, two, many = (_run_mca(tool, cpu, path, n) for n in (1, 2, 100))
-    width = "ymm (AVX2)" if args.avx2 else "zmm (AVX-512)"
+        (one, _), (two, _), (many, report) = (_run_mca(tool, cpu, path, n)
+                                               for n in (1, 2, 100))
+        if args.save:  # the loop, and the report with its pressure per resource
+            Path(args.save).write_text(path.read_text() + "\n# llvm-mca\n" + report)
+    width = "zmm (AVX-512)" if wide else "ymm (AVX2)"
     steady = many["Total Cycles"] / 100
     extra = f", LLVM options {' '.join(args.llvm_option)}" if args.llvm_option else ""
     print(f"lane_stage of {args.kind} ({sig[-1]}), {width}, llvm-mca -mcpu={cpu}{extra}:")
@@ -191,10 +200,11 @@ def _inner(args: argparse.Namespace) -> int:
     print(f"  steady state / resource bound: {steady / one['Block RThroughput']:.2f}; "
           f"of an iteration the next one hides: {1 - steady / one['Total Cycles']:.0%}")
     if not args.avx2:  # the host's own code: time it
+        per = 8 if wide else 4
         ns, ghz = _time_stage(args.kind, args.scenario)
         print(f"measured on this host, the stage alone: {ns:.2f} ns a lane and evaluation "
-              f"at {ghz:.2f} GHz = {ns * ghz:.1f} cycles a lane, {ns * ghz * 8:.0f} per 8 "
-              f"lanes")
+              f"at {ghz:.2f} GHz = {ns * ghz:.1f} cycles a lane, {ns * ghz * per:.0f} per "
+              f"{per} lanes (an iteration)")
     return 0
 
 
@@ -207,6 +217,8 @@ def main() -> int:
     ap.add_argument("--llvm-option", action="append", default=[], metavar="OPT",
                     help="an LLVM command-line option for this compile (repeatable), e.g. "
                     "-force-vector-interleave=2")
+    ap.add_argument("--save", metavar="FILE",
+                    help="write the loop's instructions and llvm-mca's full report to FILE")
     ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if _mca() is None:
