@@ -33,10 +33,13 @@ import sys
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from run_benchmarks import PEAK_RSS  # the subprocess's own peak RSS
+
 ROOT = Path(__file__).resolve().parents[1]
 
-_SWEEP = r"""
-import json, resource, sys, tempfile, time
+_SWEEP = PEAK_RSS + r"""
+import json, sys, tempfile, time
 mode, n = sys.argv[1], int(sys.argv[2])
 import quadtrack as qt
 from quadtrack.engines import run_batch
@@ -64,7 +67,7 @@ if client is not None:
 print(json.dumps({"mode": mode, "n": n, "chunk": s["chunk"], "chunks": s["chunks"],
                   "runs_per_s": s["runs_per_second"], "run_wall_s": s["run_wall_time_s"],
                   "wall_s": wall, "cluster_start_s": t_start,
-                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "peak_rss_mb": peak_rss_mb(),
                   "outcome_counts": {k: v for k, v in s["outcome_counts"].items() if v}}))
 """
 

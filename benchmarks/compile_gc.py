@@ -22,10 +22,13 @@ import sys
 import tempfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from run_benchmarks import PEAK_RSS  # the subprocess's own peak RSS
+
 ROOT = Path(__file__).resolve().parents[1]
 
-_CODE = r"""
-import gc, json, resource, sys, time
+_CODE = PEAK_RSS + r"""
+import gc, json, sys, time
 import quadtrack as qt
 from quadtrack import _numba_patches
 from quadtrack.engines import run_rk4
@@ -47,7 +50,7 @@ run_rk4(s)
 wall = time.perf_counter() - t0
 gc.callbacks.remove(probe)
 print(json.dumps({"wall_s": wall, "gc_s": spent[0], "collections": count,
-                  "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "peak_mb": peak_rss_mb()}))
 """
 
 

@@ -13,9 +13,9 @@ Measured:
 * first-call time (compile or cache load) in a fresh subprocess with a cold numba
   cache (new NUMBA_CACHE_DIR) and again with that cache warm;
 * batch throughput (runs/s; best and median of 3 subprocesses for N = 1,000, one for
-  10,000) and peak RSS (getrusage high-water mark) for N = 1,000 and 10,000 paper runs
-  with varied initial states, on the lane engine (``run_batch``'s default for these
-  batches) and, for N = 1,000, on the scalar kernel (``engine="scalar"``);
+  10,000) and peak RSS (the subprocess's own high-water mark, ``PEAK_RSS``) for N = 1,000
+  and 10,000 paper runs with varied initial states, on the lane engine (``run_batch``'s
+  default for these batches) and, for N = 1,000, on the scalar kernel (``engine="scalar"``);
 * the real-world models: the paper's experiment with motor lags (30 ms), typical drag,
   moderate Dryden turbulence in a 3 m/s wind and motion-capture sensor noise, against the
   same run on the ideal vehicle (ratio of the times), and a batch of such runs, each with
@@ -84,12 +84,29 @@ class Varied(Sequence):
             euler=tuple(np.add(b.euler, self.de[i]))))
 """
 
+#: the process's own peak resident set in MB (VmHWM: the high-water mark of its address
+#: space). Not getrusage's ru_maxrss alone: Linux carries that across exec from the parent,
+#: so a child spawned by a 400 MB parent reports 400 MB before it has allocated anything
+PEAK_RSS = r"""
+import resource
+
+def peak_rss_mb():
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+"""
+
 _BATCH = r"""
-import json, resource, sys, time
+import json, sys, time
 from quadtrack.config import load_scenario
 from quadtrack.engines import run_batch
 
-""" + VARIED + r"""
+""" + VARIED + PEAK_RSS + r"""
 n = int(sys.argv[2])
 base = load_scenario(sys.argv[1])
 if len(sys.argv) > 3 and sys.argv[3] == "models":  # every model on, a seed per run
@@ -110,13 +127,13 @@ elif len(sys.argv) > 3 and sys.argv[3] in ("geometric", "pid"):  # the baselines
 engine = sys.argv[4] if len(sys.argv) > 4 else "auto"
 warm = "scalar" if engine == "scalar" else "lanes"
 run_batch(Varied(base.with_(duration=0.05), 4, 0), engine=warm)  # load the compiled code
-rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+rss0 = peak_rss_mb()
 t0 = time.perf_counter()
 res = run_batch(Varied(base, n, 1), chunk=256, engine=engine)
 wall = time.perf_counter() - t0
-rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+rss1 = peak_rss_mb()
 print(json.dumps({"n": n, "wall_s": wall, "runs_per_s": n / wall,
-                  "peak_rss_mb": rss1 / 1024.0, "rss_before_batch_mb": rss0 / 1024.0,
+                  "peak_rss_mb": rss1, "rss_before_batch_mb": rss0,
                   "status_counts": res.summary()["status_counts"]}))
 """
 
